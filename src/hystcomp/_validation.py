@@ -1,0 +1,106 @@
+"""Checks at the public boundary.
+
+Each helper converts its argument to a contiguous float64 array or float and raises a
+:class:`~hystcomp.errors.ValidationError` (or :class:`~hystcomp.errors.ShapeError`) whose
+message names the owner, the parameter, the constraint and the offending value.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .errors import ShapeError, ValidationError
+
+
+def _where(name: str, owner: str | None) -> str:
+    return f"{name} of {owner}" if owner else name
+
+
+def as_float(value: Any, name: str, owner: str | None = None, *, low: float | None = None,
+             high: float | None = None, low_open: bool = False, high_open: bool = False) -> float:
+    """Return ``value`` as a finite float inside the given (optionally open) bounds."""
+    where = _where(name, owner)
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValidationError(f"{where} must be a real number; got {value!r} "
+                              f"of type {type(value).__name__}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValidationError(f"{where} must be finite; got {v!r}")
+    if low is not None and (v < low or (low_open and v == low)):
+        rel = ">" if low_open else ">="
+        raise ValidationError(f"{where} must be {rel} {low:g}; got {v!r}")
+    if high is not None and (v > high or (high_open and v == high)):
+        rel = "<" if high_open else "<="
+        raise ValidationError(f"{where} must be {rel} {high:g}; got {v!r}")
+    return v
+
+
+def as_int(value: Any, name: str, owner: str | None = None, *, low: int | None = None,
+           high: int | None = None) -> int:
+    """Return ``value`` as an int inside ``[low, high]``."""
+    where = _where(name, owner)
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValidationError(f"{where} must be an integer; got {value!r} "
+                              f"of type {type(value).__name__}")
+    v = int(value)
+    if low is not None and v < low:
+        raise ValidationError(f"{where} must be >= {low}; got {v}")
+    if high is not None and v > high:
+        raise ValidationError(f"{where} must be <= {high}; got {v}")
+    return v
+
+
+def as_vector(value: Any, name: str, owner: str | None = None, *, allow_empty: bool = False,
+              length: int | None = None) -> np.ndarray:
+    """Return ``value`` as a finite, 1-D, C-contiguous float64 array (a copy)."""
+    where = _where(name, owner)
+    try:
+        arr = np.array(value, dtype=np.float64, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"{where} must be numeric; could not convert it ({exc})") from None
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    if arr.ndim != 1:
+        raise ShapeError(f"{where} must be 1-D; got an array of shape {arr.shape}")
+    if not allow_empty and arr.size == 0:
+        raise ShapeError(f"{where} must not be empty; got an array of shape {arr.shape}")
+    if length is not None and arr.size != length:
+        raise ShapeError(f"{where} must have length {length}; got length {arr.size}")
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        i = int(bad[0])
+        raise ValidationError(f"{where} must be finite; got {name}[{i}] = {arr[i]!r}")
+    return np.ascontiguousarray(arr)
+
+
+def as_signal(value: Any, name: str = "x", owner: str | None = None) -> np.ndarray:
+    """A time signal: 1-D, finite, non-empty float64."""
+    return as_vector(value, name, owner)
+
+
+def as_thresholds(value: Any, name: str = "thresholds", owner: str | None = None) -> np.ndarray:
+    """Operator thresholds: finite, >= 0, strictly increasing, non-empty."""
+    r = as_vector(value, name, owner)
+    where = _where(name, owner)
+    neg = np.flatnonzero(r < 0)
+    if neg.size:
+        i = int(neg[0])
+        raise ValidationError(f"{where} must be >= 0; got {name}[{i}] = {r[i]!r}")
+    bad = np.flatnonzero(np.diff(r) <= 0)
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise ValidationError(f"{where} must be strictly increasing; got {name}[{i}] = "
+                              f"{r[i]!r} after {name}[{i - 1}] = {r[i - 1]!r}")
+    return r
+
+
+def check_same_length(a: np.ndarray, a_name: str, b: np.ndarray, b_name: str,
+                      owner: str | None = None) -> None:
+    """Raise :class:`ShapeError` unless ``a`` and ``b`` have the same length."""
+    if a.shape != b.shape:
+        where = f" of {owner}" if owner else ""
+        raise ShapeError(f"{a_name} and {b_name}{where} must have the same length; got "
+                         f"{a_name} of shape {a.shape} and {b_name} of shape {b.shape}")

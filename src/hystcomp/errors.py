@@ -1,0 +1,46 @@
+"""Exception hierarchy of hystcomp.
+
+Every error raised for bad user input derives from :class:`HystcompError` and also from the
+builtin that fits it (``ValueError``, ``TypeError``), so ``except ValueError`` keeps working.
+Messages name the parameter, the owner, the constraint and the value received.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "HystcompError",
+    "ValidationError",
+    "ShapeError",
+    "InversionError",
+    "NotFittedError",
+    "DataFileError",
+    "ConfigError",
+]
+
+
+class HystcompError(Exception):
+    """Base class of all hystcomp errors."""
+
+
+class ValidationError(HystcompError, ValueError):
+    """A parameter value violates its documented constraint."""
+
+
+class ShapeError(ValidationError):
+    """An array has the wrong number of dimensions or a length that does not match."""
+
+
+class InversionError(ValidationError):
+    """A hysteresis model cannot be inverted (non-positive initial or cumulative slope)."""
+
+
+class NotFittedError(HystcompError, ValueError, AttributeError):
+    """An estimator was used before it was fitted."""
+
+
+class DataFileError(ValidationError):
+    """A data or model file is missing, malformed, corrupt or of an incompatible version."""
+
+
+class ConfigError(ValidationError):
+    """A configuration key is unknown, of the wrong type, or out of range."""

@@ -1,0 +1,51 @@
+"""Shared parameter handling of the operator-superposition models."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._validation import as_float, as_thresholds, as_vector, check_same_length
+
+
+class OperatorSuperposition:
+    """Common part of ``linear*x + sum_i w_i O_{r_i}[x] + offset`` models (O = play or stop)."""
+
+    _linear_name = "linear_weight"
+
+    def __init__(self, linear: float, thresholds, weights, offset: float,
+                 input_unit: str, output_unit: str) -> None:
+        name = type(self).__name__
+        self.thresholds = as_thresholds(thresholds, "thresholds", name)
+        self.weights = as_vector(weights, "weights", name)
+        check_same_length(self.thresholds, "thresholds", self.weights, "weights", name)
+        self._linear = as_float(linear, self._linear_name, name)
+        self.offset = as_float(offset, "offset", name)
+        for label, unit in (("input_unit", input_unit), ("output_unit", output_unit)):
+            if not isinstance(unit, str):
+                raise TypeError(f"{label} of {name} must be a str; got {type(unit).__name__}")
+        self.input_unit = input_unit
+        self.output_unit = output_unit
+        self.thresholds.setflags(write=False)
+        self.weights.setflags(write=False)
+
+    @property
+    def n_operators(self) -> int:
+        """Number of operators ``n``."""
+        return int(self.thresholds.size)
+
+    def _same_params(self, other) -> bool:
+        return (type(self) is type(other) and self._linear == other._linear
+                and self.offset == other.offset
+                and np.array_equal(self.thresholds, other.thresholds)
+                and np.array_equal(self.weights, other.weights)
+                and self.input_unit == other.input_unit
+                and self.output_unit == other.output_unit)
+
+    def __eq__(self, other) -> bool:
+        return self._same_params(other)
+
+    __hash__ = None  # mutable-free but array-valued: not hashable
+
+    def __repr__(self) -> str:
+        return (f"{type(self).__name__}({self._linear_name}={self._linear:.6g}, "
+                f"n_operators={self.n_operators}, offset={self.offset:.6g})")

@@ -1,0 +1,128 @@
+"""The Prandtl-Ishlinskii model in stop-operator form (the structure of an inverse PI model)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._kernels import operators as _k
+from .._validation import as_float, as_signal, as_vector
+from ..operators import StopState
+from ._base import OperatorSuperposition
+from .pi import PIModel
+
+__all__ = ["StopPIModel"]
+
+
+class StopPIModel(OperatorSuperposition):
+    """Prandtl-Ishlinskii model written with stop operators.
+
+    .. math::
+
+        y(k) = a\\,x(k) + \\sum_{i=1}^{n} b_i\\,E_{r_i}[x](k) + c
+
+    This is the form of an inverse PI model identified from data (Zhou et al. 2016, section
+    2.2-2.3; THEORY.md section 3): with :math:`x` the desired displacement and :math:`y` the
+    actuator input.
+
+    Parameters
+    ----------
+    linear_weight : float
+        :math:`a`, the slope for large monotone excursions.
+    thresholds : array_like, shape (n,)
+        Stop thresholds :math:`0 \\le r_1 < \\dots < r_n`.
+    weights : array_like, shape (n,)
+        Stop weights :math:`b_i`.
+    offset : float, default 0
+    input_unit, output_unit : str
+
+    Notes
+    -----
+    Equivalent play form (:meth:`to_play`): :math:`p_0 = a + \\sum b_i`, :math:`p_i = -b_i`,
+    because :math:`E_r = I - F_r`. The state is a :class:`~hystcomp.operators.StopState`.
+
+    Examples
+    --------
+    >>> m = StopPIModel(1.0, [0.5], [1.0])
+    >>> m.run([0.0, 1.0, 0.0])[0].tolist()
+    [0.0, 1.5, -0.5]
+    """
+
+    def __init__(self, linear_weight: float, thresholds, weights, offset: float = 0.0, *,
+                 input_unit: str = "", output_unit: str = "") -> None:
+        super().__init__(linear_weight, thresholds, weights, offset, input_unit, output_unit)
+
+    @property
+    def linear_weight(self) -> float:
+        """:math:`a`."""
+        return self._linear
+
+    def initial_state(self) -> StopState:
+        """The zero state."""
+        return StopState(0.0, np.zeros(self.n_operators))
+
+    def _state(self, state) -> StopState:
+        if state is None:
+            return self.initial_state()
+        if not isinstance(state, StopState):
+            raise TypeError(f"state of StopPIModel must be a StopState or None; "
+                            f"got {type(state).__name__}")
+        e = as_vector(state.outputs, "state.outputs", "StopPIModel", length=self.n_operators)
+        return StopState(as_float(state.last_input, "state.last_input", "StopPIModel"), e)
+
+    def run(self, x, state: StopState | None = None) -> tuple[np.ndarray, StopState]:
+        """Evaluate on ``x``; returns ``(y, final_state)``. ``state`` is not modified."""
+        xs = as_signal(x, "x", "StopPIModel")
+        s = self._state(state)
+        e = s.outputs
+        y = np.empty(xs.size)
+        last = _k.stop_sum_run(xs, s.last_input, self.thresholds, self.weights,
+                               self.linear_weight, self.offset, e, y)
+        return y, StopState(float(last), e)
+
+    def __call__(self, x, state: StopState | None = None) -> np.ndarray:
+        """Output only."""
+        return self.run(x, state)[0]
+
+    def step(self, x_k: float, state: StopState | None = None) -> tuple[float, StopState]:
+        """One sample through the batch kernel; returns ``(y_k, new_state)``."""
+        y, s = self.run(as_float(x_k, "x_k", "StopPIModel"), state)
+        return float(y[0]), s
+
+    def initial_loading_curve(self, x) -> np.ndarray:
+        """Virgin curve from the zero state: :math:`a x + \\sum_i b_i\\,\\mathrm{sign}(x)\\min(|x|, r_i) + c`."""
+        xs = as_vector(x, "x", "StopPIModel")
+        stops = np.sign(xs)[:, None] * np.minimum(np.abs(xs)[:, None], self.thresholds)
+        return self.linear_weight * xs + stops @ self.weights + self.offset
+
+    def to_play(self) -> PIModel:
+        """The same model in play form: :math:`p_0 = a + \\sum_i b_i`, :math:`p_i = -b_i`."""
+        return PIModel(self.linear_weight + float(np.sum(self.weights)), self.thresholds,
+                       -self.weights, self.offset, input_unit=self.input_unit,
+                       output_unit=self.output_unit)
+
+    def check_invertible(self) -> None:
+        """Raise :class:`~hystcomp.errors.InversionError` unless the play form is invertible."""
+        self.to_play().check_invertible()
+
+    def is_invertible(self) -> bool:
+        """Whether the model is invertible."""
+        return self.to_play().is_invertible()
+
+    def inverse(self) -> "StopPIModel":
+        """Analytical inverse in stop form: :math:`x = y/P_n + \\sum_i b_i' E_{r_i'}[y] + c'`.
+
+        Its initial state consistent with a model state is :meth:`inverse_state`.
+        """
+        return self.to_play().inverse().to_stop()
+
+    def inverse_state(self, state: StopState | None = None) -> StopState:
+        """Initial state of :meth:`inverse` consistent with the model state ``state``.
+
+        The play state :math:`z = x(k-1) - e` maps by :meth:`PIModel.inverse_state`; the
+        inverse's last input is the model output :math:`y(k-1)` in that state.
+        """
+        s = self._state(state)
+        y_prev = (self.linear_weight * s.last_input + float(self.weights @ s.outputs)
+                  + self.offset)
+        z_inv = self.to_play().inverse_state(s.to_play())
+        return StopState.from_play(y_prev, z_inv)
