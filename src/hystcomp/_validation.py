@@ -22,6 +22,8 @@ def _where(name: str, owner: str | None) -> str:
 def as_float(value: Any, name: str, owner: str | None = None, *, low: float | None = None,
              high: float | None = None, low_open: bool = False, high_open: bool = False) -> float:
     """Return ``value`` as a finite float inside the given (optionally open) bounds."""
+    if type(value) is float and low is None and high is None and math.isfinite(value):
+        return value  # the hot path of streaming steps
     where = _where(name, owner)
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValidationError(f"{where} must be a real number; got {value!r} "
@@ -72,8 +74,24 @@ def as_vector(value: Any, name: str, owner: str | None = None, *, allow_empty: b
     bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:
         i = int(bad[0])
-        raise ValidationError(f"{where} must be finite; got {name}[{i}] = {arr[i]!r}")
+        raise ValidationError(f"{where} must be finite; got {name}[{i}] = {float(arr[i])!r}")
     return np.ascontiguousarray(arr)
+
+
+def as_state_vector(value: Any, n: int, name: str = "state", owner: str | None = None, *,
+                    check_finite: bool = True) -> np.ndarray:
+    """A private float64 copy of an operator state of length ``n`` (zeros for ``None``).
+
+    With ``check_finite=False`` (the streaming ``step`` fast path) a float64 array of the right
+    shape, such as one returned by ``run`` or ``step``, is copied without the finiteness scan;
+    anything else is validated in full.
+    """
+    if value is None:
+        return np.zeros(n)
+    if (not check_finite and type(value) is np.ndarray and value.dtype == np.float64
+            and value.shape == (n,)):
+        return value.copy()
+    return as_vector(value, name, owner, length=n)
 
 
 def as_signal(value: Any, name: str = "x", owner: str | None = None) -> np.ndarray:
@@ -88,12 +106,12 @@ def as_thresholds(value: Any, name: str = "thresholds", owner: str | None = None
     neg = np.flatnonzero(r < 0)
     if neg.size:
         i = int(neg[0])
-        raise ValidationError(f"{where} must be >= 0; got {name}[{i}] = {r[i]!r}")
+        raise ValidationError(f"{where} must be >= 0; got {name}[{i}] = {float(r[i])!r}")
     bad = np.flatnonzero(np.diff(r) <= 0)
     if bad.size:
         i = int(bad[0]) + 1
         raise ValidationError(f"{where} must be strictly increasing; got {name}[{i}] = "
-                              f"{r[i]!r} after {name}[{i - 1}] = {r[i - 1]!r}")
+                              f"{float(r[i])!r} after {name}[{i - 1}] = {float(r[i - 1])!r}")
     return r
 
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._kernels import operators as _k
-from ._validation import as_float, as_signal, as_thresholds, as_vector
+from ._validation import as_float, as_signal, as_state_vector, as_thresholds
 
 __all__ = [
     "PlayOperatorBank",
@@ -58,6 +58,17 @@ class StopState:
         return cls(float(last_input), np.ascontiguousarray(float(last_input) - z))
 
 
+def as_stop_state(state, n: int, owner: str, *, check_finite: bool = True) -> StopState:
+    """A validated private copy of a :class:`StopState` for ``n`` operators (zero for ``None``)."""
+    if state is None:
+        return StopState(0.0, np.zeros(n))
+    if not isinstance(state, StopState):
+        raise TypeError(f"state of {owner} must be a StopState or None; "
+                        f"got {type(state).__name__}")
+    e = as_state_vector(state.outputs, n, "state.outputs", owner, check_finite=check_finite)
+    return StopState(as_float(state.last_input, "state.last_input", owner), e)
+
+
 class _Bank:
     _name = "OperatorBank"
 
@@ -77,11 +88,34 @@ class _Bank:
         r = self.thresholds
         return f"{type(self).__name__}(n={r.size}, thresholds=[{r[0]:g} .. {r[-1]:g}])"
 
-    def _vector_state(self, state, name: str) -> np.ndarray:
-        n = self.n_operators
-        if state is None:
-            return np.zeros(n)
-        return as_vector(state, name, self._name, length=n)
+    def _run(self, xs: np.ndarray, state) -> tuple[np.ndarray, object]:  # pragma: no cover
+        raise NotImplementedError
+
+    def run(self, x, state=None):
+        """Evaluate the bank on the signal ``x`` (see the class docstring for the state).
+
+        Parameters
+        ----------
+        x : array_like, shape (T,)
+            Input signal (1-D, finite, non-empty).
+        state : optional
+            Initial state; zero by default. Not modified.
+
+        Returns
+        -------
+        outputs : ndarray, shape (T, n)
+        final_state
+        """
+        return self._run(as_signal(x, "x", self._name), self._checked_state(state, True))
+
+    def step(self, x_k: float, state=None):
+        """Advance one sample; returns ``(outputs_k, new_state)`` without modifying ``state``.
+
+        Calls the same compiled kernel as :meth:`run`.
+        """
+        xs = np.array([as_float(x_k, "x_k", self._name)])
+        out, new_state = self._run(xs, self._checked_state(state, False))
+        return out[0], new_state
 
 
 class PlayOperatorBank(_Bank):
@@ -112,32 +146,14 @@ class PlayOperatorBank(_Bank):
         """The zero state, shape ``(n,)``."""
         return np.zeros(self.n_operators)
 
-    def run(self, x, state=None) -> tuple[np.ndarray, np.ndarray]:
-        """Evaluate the bank on the signal ``x``.
+    def _checked_state(self, state, check_finite: bool) -> np.ndarray:
+        return as_state_vector(state, self.n_operators, "state", self._name,
+                               check_finite=check_finite)
 
-        Parameters
-        ----------
-        x : array_like, shape (T,)
-            Input signal (1-D, finite, non-empty).
-        state : array_like, shape (n,), optional
-            Initial outputs :math:`z_i(-1)`; zero by default. Not modified.
-
-        Returns
-        -------
-        outputs : ndarray, shape (T, n)
-            :math:`F_{r_i}[x](k)`.
-        final_state : ndarray, shape (n,)
-        """
-        xs = as_signal(x, "x", self._name)
-        z = self._vector_state(state, "state")
+    def _run(self, xs: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         out = np.empty((xs.size, self.n_operators))
         _k.play_bank_run(xs, self.thresholds, z, out)
         return out, z
-
-    def step(self, x_k: float, state=None) -> tuple[np.ndarray, np.ndarray]:
-        """Advance one sample; returns ``(outputs_k, new_state)`` without modifying ``state``."""
-        out, z = self.run(as_float(x_k, "x_k", self._name), state)
-        return out[0], z
 
 
 class StopOperatorBank(_Bank):
@@ -168,28 +184,14 @@ class StopOperatorBank(_Bank):
         """The zero state."""
         return StopState(0.0, np.zeros(self.n_operators))
 
-    def _stop_state(self, state) -> StopState:
-        if state is None:
-            return self.initial_state()
-        if not isinstance(state, StopState):
-            raise TypeError(f"state of {self._name} must be a StopState or None; "
-                            f"got {type(state).__name__}")
-        e = as_vector(state.outputs, "state.outputs", self._name, length=self.n_operators)
-        return StopState(as_float(state.last_input, "state.last_input", self._name), e)
+    def _checked_state(self, state, check_finite: bool) -> StopState:
+        return as_stop_state(state, self.n_operators, self._name, check_finite=check_finite)
 
-    def run(self, x, state: StopState | None = None) -> tuple[np.ndarray, StopState]:
-        """Evaluate the bank on ``x``; returns outputs of shape ``(T, n)`` and the final state."""
-        xs = as_signal(x, "x", self._name)
-        s = self._stop_state(state)
-        e = s.outputs  # already a private copy
+    def _run(self, xs: np.ndarray, s: StopState) -> tuple[np.ndarray, StopState]:
+        e = s.outputs  # a private copy
         out = np.empty((xs.size, self.n_operators))
         last = _k.stop_bank_run(xs, s.last_input, self.thresholds, e, out)
         return out, StopState(float(last), e)
-
-    def step(self, x_k: float, state: StopState | None = None) -> tuple[np.ndarray, StopState]:
-        """Advance one sample; returns ``(outputs_k, new_state)`` without modifying ``state``."""
-        out, s = self.run(as_float(x_k, "x_k", self._name), state)
-        return out[0], s
 
 
 class PlayOperator:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._kernels import operators as _k
-from .._validation import as_float, as_signal, as_vector
+from .._validation import as_state_vector, as_vector
 from ..errors import InversionError
 from ._base import OperatorSuperposition
 
@@ -71,27 +71,14 @@ class PIModel(OperatorSuperposition):
         """Zero play state, shape ``(n,)``."""
         return np.zeros(self.n_operators)
 
-    def _state(self, state) -> np.ndarray:
-        if state is None:
-            return self.initial_state()
-        return as_vector(state, "state", "PIModel", length=self.n_operators)
+    def _checked_state(self, state, check_finite: bool) -> np.ndarray:
+        return as_state_vector(state, self.n_operators, "state", "PIModel",
+                               check_finite=check_finite)
 
-    def run(self, x, state=None) -> tuple[np.ndarray, np.ndarray]:
-        """Evaluate on the signal ``x``; returns ``(y, final_state)``. ``state`` is not modified."""
-        xs = as_signal(x, "x", "PIModel")
-        z = self._state(state)
+    def _run(self, xs: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         y = np.empty(xs.size)
         _k.play_sum_run(xs, self.thresholds, self.weights, self.p0, self.offset, z, y)
         return y, z
-
-    def __call__(self, x, state=None) -> np.ndarray:
-        """Output only: ``model(x) == model.run(x)[0]``."""
-        return self.run(x, state)[0]
-
-    def step(self, x_k: float, state=None) -> tuple[float, np.ndarray]:
-        """One sample through the batch kernel; returns ``(y_k, new_state)``."""
-        y, z = self.run(as_float(x_k, "x_k", "PIModel"), state)
-        return float(y[0]), z
 
     def initial_loading_curve(self, x) -> np.ndarray:
         """The virgin curve from the zero state along a monotone path from 0 to each ``x``.
@@ -120,8 +107,8 @@ class PIModel(OperatorSuperposition):
             i = int(bad[0])
             raise InversionError(
                 f"PIModel is not invertible: every cumulative slope P_i = p0 + p_1 + ... + p_i "
-                f"must be > 0; got P_{i} = {slopes[i]!r} (weights[{i - 1}] = "
-                f"{self.weights[i - 1]!r})")
+                f"must be > 0; got P_{i} = {float(slopes[i])!r} (weights[{i - 1}] = "
+                f"{float(self.weights[i - 1])!r})")
 
     def is_invertible(self) -> bool:
         """Whether :meth:`check_invertible` passes."""
@@ -166,7 +153,7 @@ class PIModel(OperatorSuperposition):
 
         .. math:: z_i' = P_i z_i + \\sum_{j>i} p_j z_j + c
         """
-        z = self._state(state)
+        z = self._checked_state(state, True)
         p = self.weights
         tail = np.concatenate((np.cumsum((p * z)[::-1])[::-1][1:], [0.0]))
         return self.cumulative_slopes[1:] * z + tail + self.offset

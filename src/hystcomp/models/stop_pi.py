@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from .._kernels import operators as _k
-from .._validation import as_float, as_signal, as_vector
-from ..operators import StopState
+from .._validation import as_vector
+from ..operators import StopState, as_stop_state
 from ._base import OperatorSuperposition
 from .pi import PIModel
 
@@ -60,33 +60,15 @@ class StopPIModel(OperatorSuperposition):
         """The zero state."""
         return StopState(0.0, np.zeros(self.n_operators))
 
-    def _state(self, state) -> StopState:
-        if state is None:
-            return self.initial_state()
-        if not isinstance(state, StopState):
-            raise TypeError(f"state of StopPIModel must be a StopState or None; "
-                            f"got {type(state).__name__}")
-        e = as_vector(state.outputs, "state.outputs", "StopPIModel", length=self.n_operators)
-        return StopState(as_float(state.last_input, "state.last_input", "StopPIModel"), e)
+    def _checked_state(self, state, check_finite: bool) -> StopState:
+        return as_stop_state(state, self.n_operators, "StopPIModel", check_finite=check_finite)
 
-    def run(self, x, state: StopState | None = None) -> tuple[np.ndarray, StopState]:
-        """Evaluate on ``x``; returns ``(y, final_state)``. ``state`` is not modified."""
-        xs = as_signal(x, "x", "StopPIModel")
-        s = self._state(state)
-        e = s.outputs
+    def _run(self, xs: np.ndarray, s: StopState) -> tuple[np.ndarray, StopState]:
+        e = s.outputs  # a private copy
         y = np.empty(xs.size)
         last = _k.stop_sum_run(xs, s.last_input, self.thresholds, self.weights,
                                self.linear_weight, self.offset, e, y)
         return y, StopState(float(last), e)
-
-    def __call__(self, x, state: StopState | None = None) -> np.ndarray:
-        """Output only."""
-        return self.run(x, state)[0]
-
-    def step(self, x_k: float, state: StopState | None = None) -> tuple[float, StopState]:
-        """One sample through the batch kernel; returns ``(y_k, new_state)``."""
-        y, s = self.run(as_float(x_k, "x_k", "StopPIModel"), state)
-        return float(y[0]), s
 
     def initial_loading_curve(self, x) -> np.ndarray:
         """Virgin curve from the zero state: :math:`a x + \\sum_i b_i\\,\\mathrm{sign}(x)\\min(|x|, r_i) + c`."""
@@ -121,7 +103,7 @@ class StopPIModel(OperatorSuperposition):
         The play state :math:`z = x(k-1) - e` maps by :meth:`PIModel.inverse_state`; the
         inverse's last input is the model output :math:`y(k-1)` in that state.
         """
-        s = self._state(state)
+        s = self._checked_state(state, True)
         y_prev = (self.linear_weight * s.last_input + float(self.weights @ s.outputs)
                   + self.offset)
         z_inv = self.to_play().inverse_state(s.to_play())

@@ -1,0 +1,61 @@
+"""Package-level behaviour: light import, CLI basics, docstring examples."""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+import pkgutil
+import subprocess
+import sys
+
+import pytest
+
+import hystcomp
+from hystcomp.cli import main
+
+
+def test_import_is_light():
+    code = "import sys, hystcomp; print('matplotlib' in sys.modules, 'tqdm' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
+
+
+def test_version_and_help(capsys):
+    assert main(["--version"]) == 0
+    assert hystcomp.__version__ in capsys.readouterr().out
+    assert main(["--help"]) == 0
+    assert "Usage" in capsys.readouterr().out
+
+
+def test_demo_compensates_to_round_off(capsys):
+    assert main(["demo", "--operators", "20"]) == 0
+    line = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("max |y - yd|")][0]
+    assert float(line.split("=")[1].split()[0]) < 1e-9
+
+
+def test_user_error_exits_2_with_one_line(capsys):
+    assert main(["demo", "--operators", "0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("hystcomp: error:") and "--operators" in err and "\n" not in err
+    assert main(["no-such-command"]) == 2
+
+
+def test_console_script_exit_code():
+    out = subprocess.run([sys.executable, "-m", "hystcomp", "demo", "--operators", "-3"],
+                         capture_output=True, text=True)
+    assert out.returncode == 2
+    assert "Traceback" not in out.stderr
+
+
+def _modules():
+    for info in pkgutil.walk_packages(hystcomp.__path__, "hystcomp."):
+        if info.name.endswith("__main__"):
+            continue
+        yield info.name
+
+
+@pytest.mark.parametrize("name", sorted(_modules()))
+def test_docstring_examples(name):
+    module = importlib.import_module(name)
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.failed == 0
