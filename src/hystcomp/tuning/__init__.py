@@ -1,0 +1,14 @@
+"""Tuning by particle swarm optimisation: the paper's crossover PSO and the classical PSO.
+
+Both take an objective vectorised over particles, ``f(positions (m, d)) -> costs (m,)``
+(for PID tuning the batched closed-loop tracking MSE, ``inf`` for diverging particles), bounds as
+``(low, high)`` pairs, and return a :class:`TuningResult`.
+"""
+
+from ._swarm import evaluate_gains
+from .crossover_pso import crossover_pso
+from .plotting import plot_convergence
+from .pso import pso
+from .result import TuningResult
+
+__all__ = ["crossover_pso", "pso", "evaluate_gains", "TuningResult", "plot_convergence"]
