@@ -27,6 +27,8 @@ DEFAULT_W = 0.7298
 DEFAULT_C = 1.49618
 DEFAULT_INIT_SPREAD = 0.1
 DEFAULT_VMAX = 0.2
+# A component that hits a bound bounces back with its velocity reversed and scaled by this.
+WALL_DAMPING = 0.5
 
 
 @dataclass(frozen=True)
@@ -80,12 +82,12 @@ def check_bounds(bounds: Any, owner: str) -> tuple[np.ndarray, np.ndarray]:
     if bad.size:
         j, k = (int(t) for t in bad[0])
         raise ValidationError(f"bounds of {owner} must be finite; got bounds[{j}][{k}] = "
-                              f"{b[j, k]!r}")
+                              f"{float(b[j, k])!r}")
     bad = np.flatnonzero(b[:, 0] >= b[:, 1])
     if bad.size:
         j = int(bad[0])
         raise ValidationError(f"bounds of {owner} must satisfy low < high; got bounds[{j}] = "
-                              f"({b[j, 0]!r}, {b[j, 1]!r})")
+                              f"({float(b[j, 0])!r}, {float(b[j, 1])!r})")
     return b[:, 0].copy(), b[:, 1].copy()
 
 
@@ -110,7 +112,8 @@ def check_args(owner: str, objective: Any, x0: Any, bounds: Any, n_particles: An
         if out.size:
             j = int(out[0])
             raise ValidationError(f"x0 of {owner} must lie inside bounds; got x0[{j}] = "
-                                  f"{x0[j]!r} outside [{low[j]!r}, {high[j]!r}]")
+                                  f"{float(x0[j])!r} outside "
+                                  f"[{float(low[j])!r}, {float(high[j])!r}]")
     n = as_int(n_particles, "n_particles", owner, low=2 if even_particles else 1)
     if even_particles and n % 2:
         raise ValidationError(f"n_particles of {owner} must be even (the swarm is split into "
@@ -214,7 +217,8 @@ def velocity_position_update(s: _Swarm, cfg: _Config) -> None:
 
     ``r1``, ``r2`` are drawn U(0, 1) per particle and per dimension (``r1`` first). The new
     velocity is clamped to ``|v_j| <= vmax_j``; a position component that leaves the bounds is
-    set on the bound and its velocity component set to zero (absorbing walls).
+    set on the bound and its velocity component reversed and halved (damped reflecting wall;
+    with absorbing walls, zeroed velocity, whole swarms were seen to freeze on a bound).
     """
     r1 = cfg.rng.random(s.x.shape)
     r2 = cfg.rng.random(s.x.shape)
@@ -223,7 +227,7 @@ def velocity_position_update(s: _Swarm, cfg: _Config) -> None:
     x = s.x + v
     outside = (x < cfg.low) | (x > cfg.high)
     s.x = np.clip(x, cfg.low, cfg.high)
-    v[outside] = 0.0
+    v[outside] *= -WALL_DAMPING
     s.v = v
 
 

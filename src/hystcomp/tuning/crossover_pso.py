@@ -124,7 +124,8 @@ def crossover_pso(objective: Objective, x0: Any, bounds: Any, n_particles: int =
        global best) updates it, so every evaluated point kept in the swarm counts.
     7. *Step 3* moves all ``N`` particles, the better half included; :math:`r_1, r_2` are
        drawn per particle and per dimension, the velocity is clamped to ``vmax``, and a position
-       component leaving the bounds is put on the bound with its velocity component zeroed.
+       component leaving the bounds is put on the bound with its velocity component reversed
+       and halved (damped reflecting wall; absorbing walls let the swarm freeze on a bound).
        Bests move only on a strictly lower cost.
     8. *History.* ``mean_history`` averages the finite costs of the ``N`` moved particles
        (children excluded). Random draws per iteration: genes, then :math:`r_1`, then

@@ -77,8 +77,10 @@ def pso(objective: Objective, x0: Any, bounds: Any, n_particles: int = 8, max_it
     Notes
     -----
     Velocities are clamped after the update; a position component leaving the bounds is put on
-    the bound and its velocity component zeroed. Personal and global bests move only on a
-    strictly lower cost.
+    the bound and its velocity component reversed and halved (a damped reflecting wall: with
+    zeroed velocities, "absorbing walls", the swarm was seen to freeze on a bound of a shifted
+    quadratic, because every personal and global best sat on that bound). Personal and global
+    bests move only on a strictly lower cost.
 
     References
     ----------
