@@ -1,0 +1,11 @@
+"""Controllers: inverse feedforward, discrete PID and the hybrid of both.
+
+Every controller has ``reset()`` and a streaming ``step(reference_k, measurement_k) -> u_k``
+that calls the same compiled kernel as the closed loop of :func:`hystcomp.simulate.simulate`.
+"""
+
+from .feedforward import InverseFeedforward
+from .hybrid import HybridController
+from .pid import PID
+
+__all__ = ["InverseFeedforward", "PID", "HybridController"]

@@ -1,0 +1,101 @@
+"""Tracking-error metrics (THEORY.md section 7).
+
+With the tracking error :math:`e(k) = y_d(k) - y(k)` over the evaluation window
+:math:`k = \\text{start}, \\dots, N-1` (:math:`N' = N - \\text{start}` samples):
+
+.. math::
+
+    \\mathrm{MSE} = \\frac{1}{N'}\\sum_k e(k)^2 \\quad [\\text{output unit}^2]
+
+    \\mathrm{RMSE} = \\sqrt{\\mathrm{MSE}}, \\quad
+    \\mathrm{MAE} = \\frac{1}{N'}\\sum_k |e(k)|, \\quad
+    \\max|e| \\quad [\\text{output unit}]
+
+    \\mathrm{NRMSE}\\,[\\%] = 100\\,\\frac{\\mathrm{RMSE}}{\\max y_d - \\min y_d}, \\quad
+    \\text{error rate}\\,[\\%] = 100\\,\\frac{\\max|e|}{\\max y_d - \\min y_d}
+
+The "error rate" is the paper's figure of merit (Zhou et al. 2016, section 3; its denominator
+is not stated there, the reference range is the usual choice). The range is taken over the same
+window as the error. ``start`` skips a transient, e.g. the first period of a periodic reference.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._validation import as_int, as_signal, check_same_length
+from .errors import ValidationError
+
+__all__ = ["mse", "rmse", "mae", "max_abs_error", "nrmse_percent", "error_rate_percent",
+           "tracking_metrics"]
+
+
+def _window(e, start: int, name: str) -> np.ndarray:
+    arr = as_signal(e, "e", name)
+    k = as_int(start, "start", name, low=0, high=arr.size - 1)
+    return arr[k:]
+
+
+def _window_with_reference(e, reference, start: int, name: str) -> tuple[np.ndarray, float]:
+    err = as_signal(e, "e", name)
+    ref = as_signal(reference, "reference", name)
+    check_same_length(err, "e", ref, "reference", name)
+    k = as_int(start, "start", name, low=0, high=err.size - 1)
+    span = float(np.max(ref[k:]) - np.min(ref[k:]))
+    if not span > 0:
+        raise ValidationError(f"reference of {name} must not be constant over the evaluation "
+                              f"window (its range is the denominator); got range {span!r}")
+    return err[k:], span
+
+
+def mse(e, start: int = 0) -> float:
+    """Mean squared error :math:`\\frac{1}{N'}\\sum_{k \\ge start} e(k)^2` (output unit squared)."""
+    w = _window(e, start, "mse")
+    return float(np.mean(w * w))
+
+
+def rmse(e, start: int = 0) -> float:
+    """Root mean squared error :math:`\\sqrt{\\mathrm{MSE}}` (output unit)."""
+    return float(np.sqrt(mse(e, start)))
+
+
+def mae(e, start: int = 0) -> float:
+    """Mean absolute error :math:`\\frac{1}{N'}\\sum_{k \\ge start} |e(k)|` (output unit)."""
+    return float(np.mean(np.abs(_window(e, start, "mae"))))
+
+
+def max_abs_error(e, start: int = 0) -> float:
+    """Maximum absolute error :math:`\\max_{k \\ge start} |e(k)|` (output unit)."""
+    return float(np.max(np.abs(_window(e, start, "max_abs_error"))))
+
+
+def nrmse_percent(e, reference, start: int = 0) -> float:
+    """:math:`100\\,\\mathrm{RMSE} / (\\max y_d - \\min y_d)` in percent (window ``k >= start``)."""
+    w, span = _window_with_reference(e, reference, start, "nrmse_percent")
+    return float(100.0 * np.sqrt(np.mean(w * w)) / span)
+
+
+def error_rate_percent(e, reference, start: int = 0) -> float:
+    """The paper's error rate :math:`100\\,\\max|e| / (\\max y_d - \\min y_d)` in percent."""
+    w, span = _window_with_reference(e, reference, start, "error_rate_percent")
+    return float(100.0 * np.max(np.abs(w)) / span)
+
+
+def tracking_metrics(e, reference, start: int = 0) -> dict[str, float]:
+    """All metrics in one dict: ``error_rate_percent, mse, rmse, mae, max_abs_error,
+    nrmse_percent`` (see the module docstring for formulas and units).
+
+    Examples
+    --------
+    >>> m = tracking_metrics([0.0, 0.1, -0.2, 0.0], [0.0, 1.0, 2.0, 1.0])
+    >>> round(m["error_rate_percent"], 12), round(m["mse"], 12)
+    (10.0, 0.0125)
+    """
+    return {
+        "error_rate_percent": error_rate_percent(e, reference, start),
+        "mse": mse(e, start),
+        "rmse": rmse(e, start),
+        "mae": mae(e, start),
+        "max_abs_error": max_abs_error(e, start),
+        "nrmse_percent": nrmse_percent(e, reference, start),
+    }
