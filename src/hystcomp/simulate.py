@@ -323,7 +323,7 @@ def _gains(gains, owner: str) -> np.ndarray:
     if bad.size:
         i, j = (int(v) for v in bad[0])
         raise ValidationError(f"gains of {owner} must be finite; got gains[{i}, {j}] = "
-                              f"{g[i, j]!r}")
+                              f"{float(g[i, j])!r}")
     return np.ascontiguousarray(g)
 
 

@@ -1,0 +1,146 @@
+"""Controllers: PID formulas, forms, anti-windup, feedforward, hybrid, argument checks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from _plants_for_tests import demo_model
+from hystcomp.control import PID, HybridController, InverseFeedforward
+from hystcomp.errors import ValidationError
+
+
+def _stream(ctrl, r, y):
+    ctrl.reset()
+    return np.array([ctrl.step(rk, yk) for rk, yk in zip(r, y)])
+
+
+def _pid_reference(e, kp, ki, kd, ts):
+    """Positional PID from the definition, independent of the kernel."""
+    return kp * e + ki * ts * np.cumsum(e) + kd / ts * np.diff(e, prepend=0.0)
+
+
+errors = st.lists(st.floats(-10, 10, allow_nan=False), min_size=1, max_size=40)
+gain = st.floats(-5, 5, allow_nan=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(errors, gain, gain, gain, st.floats(1e-3, 1.0))
+def test_positional_and_incremental_match_the_definition(e, kp, ki, kd, ts):
+    e = np.array(e)
+    expected = _pid_reference(e, kp, ki, kd, ts)
+    scale = 1.0 + np.max(np.abs(expected))
+    for form in ("positional", "incremental"):
+        u = _stream(PID(kp, ki, kd, ts, form=form), e, np.zeros_like(e))
+        np.testing.assert_allclose(u, expected, rtol=0, atol=1e-11 * scale * e.size)
+
+
+def test_pid_hand_calculation():
+    pid = PID(2.0, 1.0, 0.4, 0.5)
+    # e = 1, 0.5: u0 = 2 + 0.5 + 0.8 = 3.3; u1 = 1 + 0.5*1.5 + 0.8*(0.5-1) = 1.35
+    assert pid.step(1.0, 0.0) == pytest.approx(3.3, abs=1e-15)
+    assert pid.step(1.0, 0.5) == pytest.approx(1.35, abs=1e-15)
+    pid.reset()
+    assert pid.step(1.0, 0.0) == pytest.approx(3.3, abs=1e-15)
+
+
+def test_saturation_limits_the_command():
+    pid = PID(10.0, 0.0, 0.0, 1.0, u_min=-1.0, u_max=2.0)
+    assert pid.step(1.0, 0.0) == 2.0
+    assert pid.step(-1.0, 0.0) == -1.0
+
+
+@pytest.mark.parametrize("form,aw", [("positional", "conditional"),
+                                     ("positional", "back-calculation"),
+                                     ("incremental", "conditional")])
+def test_anti_windup_keeps_the_integral_bounded(form, aw):
+    # unreachable reference: the error stays at 1 for 1000 samples while u sits at u_max
+    n, ki, ts = 1000, 2.0, 0.01
+    kw = dict(form=form, u_min=0.0, u_max=1.0)
+    # kp * e = 1.5 > u_max: saturated from the first sample
+    free = PID(1.5, ki, 0.0, ts, anti_windup=None, **kw)
+    held = PID(1.5, ki, 0.0, ts, anti_windup=aw, **kw)
+    for _ in range(n):
+        assert free.step(1.0, 0.0) == 1.0
+        assert held.step(1.0, 0.0) == 1.0
+    # without anti-windup the integral grows without bound: Ki*Ts*sum e (+ Kp e if incremental)
+    expected_free = ki * ts * n + (1.5 if form == "incremental" else 0.0)
+    assert free.integral == pytest.approx(expected_free, rel=1e-12)
+    assert abs(held.integral) <= 1.0 + 1e-12
+    # once the error reverses, the held controller leaves saturation at once
+    assert held.step(0.0, 0.5) < 1.0
+    assert free.step(0.0, 0.5) == 1.0
+
+
+def test_back_calculation_tracks_the_limit():
+    # I <- I + Ts*Ki*e + (Ts/Tt)(u_sat - v); with Tt = Ts the excess is removed each sample
+    pid = PID(0.5, 2.0, 0.0, 0.01, u_max=1.0, anti_windup="back-calculation")
+    for _ in range(50):
+        pid.step(1.0, 0.0)
+    assert pid.integral == pytest.approx(1.0 - 0.5, abs=1e-12)
+
+
+def test_feedforward_streaming_equals_signal_and_ignores_measurement():
+    inv = demo_model().inverse()
+    r = 0.4 * np.sin(np.linspace(0, 12, 300)) + 0.5
+    for model in (inv, inv.to_stop()):
+        ff = InverseFeedforward(model)
+        u = _stream(ff, r, np.random.default_rng(0).normal(size=r.size))
+        assert np.array_equal(u, ff.signal(r))
+        np.testing.assert_allclose(u, model(r), rtol=0, atol=1e-12)
+
+
+def test_hybrid_is_feedforward_plus_pid_then_saturated():
+    model = demo_model()
+    rng = np.random.default_rng(1)
+    r = rng.uniform(0, 0.8, 200)
+    y = rng.uniform(0, 0.8, 200)
+    ff = InverseFeedforward(model.inverse()).signal(r)
+    unsat = ff + _pid_reference(r - y, 0.3, 5.0, 0.001, 1e-3)
+    free = HybridController(model.inverse(), PID(0.3, 5.0, 0.001, 1e-3))
+    np.testing.assert_allclose(_stream(free, r, y), unsat, rtol=0, atol=1e-12)
+    # with anti_windup=None the saturation is a plain clip of the same sum
+    clipped = HybridController(model.inverse(), PID(0.3, 5.0, 0.001, 1e-3, anti_windup=None),
+                               u_min=0.2, u_max=0.9)
+    u = _stream(clipped, r, y)
+    assert np.any(unsat < 0.2) and np.any(unsat > 0.9)
+    np.testing.assert_allclose(u, np.clip(unsat, 0.2, 0.9), rtol=0, atol=1e-12)
+
+
+def test_hybrid_limits_default_to_pid_limits_and_with_gains_keeps_settings():
+    hyb = HybridController(demo_model().inverse(),
+                           PID(1, 1, 0, 0.1, u_min=-2, u_max=3, form="incremental"))
+    assert (hyb.u_min, hyb.u_max) == (-2.0, 3.0)
+    other = hyb.with_gains(4.0, 5.0, 6.0)
+    assert other.pid.gains == (4.0, 5.0, 6.0)
+    assert (other.pid.form, other.u_min, other.u_max) == ("incremental", -2.0, 3.0)
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    (dict(sample_time=0.0), "sample_time of PID must be > 0; got 0.0"),
+    (dict(kp=np.nan), "kp of PID must be finite"),
+    (dict(kd="1"), "kd of PID must be a real number"),
+    (dict(form="velocity"), "form of PID must be one of"),
+    (dict(anti_windup="clamp"), "anti_windup of PID must be"),
+    (dict(form="incremental", anti_windup="back-calculation"), "incremental form"),
+    (dict(u_min=1.0, u_max=1.0), "u_min of PID must be < u_max; got u_min = 1.0"),
+    (dict(tracking_time=-1.0), "tracking_time of PID must be > 0"),
+])
+def test_pid_refuses_bad_arguments(kwargs, match):
+    args = dict(kp=1.0, ki=0.0, kd=0.0, sample_time=0.1)
+    args.update(kwargs)
+    with pytest.raises(ValidationError, match=match):
+        PID(**args)
+
+
+def test_controllers_refuse_wrong_types():
+    with pytest.raises(TypeError, match="inverse_model of InverseFeedforward must be"):
+        InverseFeedforward(np.ones(3))
+    with pytest.raises(TypeError, match="pid of HybridController must be a PID"):
+        HybridController(demo_model().inverse(), None)
+    with pytest.raises(TypeError, match="feedforward of HybridController must be"):
+        HybridController("model", PID(1, 0, 0, 1))
+    with pytest.raises(ValidationError, match="u_min of HybridController must be < u_max"):
+        HybridController(demo_model().inverse(), PID(1, 0, 0, 1), u_min=2.0, u_max=1.0)
