@@ -7,7 +7,8 @@
    ``controller.step`` / ``plant.step``, all measured in this run.
 
 Plant: ``hystcomp.plants.MSMAActuator()`` when available, else the static PI stand-in of
-``tests/_plants_for_tests.py`` (200 play operators). Run: ``PYTHONPATH=src python benchmarks/control.py``.
+``tests/_plants_for_tests.py`` (200 play operators).
+Run: ``PYTHONPATH=src python benchmarks/control.py``.
 """
 
 from __future__ import annotations

@@ -55,7 +55,8 @@ class InverseFeedforward:
 
     def _fresh_state(self) -> tuple[np.ndarray, np.ndarray]:
         m = self.inverse_model
-        fp = np.array([m._linear, m.offset, 0.0])
+        linear = m.linear_weight if self._kind == _kc.FF_STOP else m.p0
+        fp = np.array([linear, m.offset, 0.0])
         return fp, np.zeros(m.n_operators)
 
     def reset(self) -> None:
