@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import hystcomp.plants
-from _plants_for_tests import StaticPIPlant
+from ._plants_for_tests import StaticPIPlant
 from hystcomp.cli.main import main
 
 

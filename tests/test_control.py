@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from _plants_for_tests import demo_model
+from ._plants_for_tests import demo_model
 from hystcomp.control import PID, HybridController, InverseFeedforward
 from hystcomp.errors import ValidationError
 

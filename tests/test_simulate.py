@@ -9,7 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from _plants_for_tests import PythonPIPlant, StaticPIPlant, demo_model
+from ._plants_for_tests import PythonPIPlant, StaticPIPlant, demo_model
 from hystcomp.control import PID, HybridController, InverseFeedforward
 from hystcomp.errors import ShapeError, ValidationError
 from hystcomp.models import PIModel
