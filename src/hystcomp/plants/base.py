@@ -17,7 +17,10 @@ Kernel contract
     noise-free output. Deterministic: the same ``(u, params, state)`` gives the same result.
 
 Measurement noise is not part of the kernel: ``plant.measurement_noise(n)`` draws it from the
-plant's own seeded generator, and callers add it to the kernel output.
+plant's own seeded generator, and callers add it to the kernel output. The noise is
+``noise_rms * rng.standard_normal(n)``; ``Generator.standard_normal`` draws samples one after
+another from the bit stream, so ``n`` single draws equal one draw of ``n`` (tested): stepping and
+batch simulation see the same noise sequence.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ import numpy as np
 
 from .._kernels.plants import simulate_kernel
 from .._validation import as_float, as_signal
+from ..errors import ValidationError
 
 __all__ = ["Plant", "PlantKernel", "CompiledPlant"]
 
@@ -55,14 +59,23 @@ class CompiledPlant:
     """Base class of built-in plants: stepping and batch simulation through one kernel.
 
     Subclasses implement :meth:`kernel` and set ``input_range``, ``input_unit`` and
-    ``output_unit``; they may override :meth:`measurement_noise` (default: none).
+    ``output_unit``, then call ``super().__init__(noise_rms, seed)``.
+
+    Parameters
+    ----------
+    noise_rms : float, default 0
+        Standard deviation of the additive Gaussian measurement noise, in ``output_unit``.
+    seed : int, numpy.random.Generator or None
+        Seed of the plant's own noise generator (``numpy.random.default_rng(seed)``).
     """
 
     input_range: tuple[float, float] = (-np.inf, np.inf)
     input_unit: str = ""
     output_unit: str = ""
 
-    def __init__(self) -> None:
+    def __init__(self, noise_rms: float = 0.0, seed=None) -> None:
+        self.noise_rms = as_float(noise_rms, "noise_rms", type(self).__name__, low=0.0)
+        self.rng = np.random.default_rng(seed)
         self._kernel = self.kernel()
         self._state = self._kernel.initial_state.copy()
 
@@ -70,8 +83,26 @@ class CompiledPlant:
         raise NotImplementedError
 
     def measurement_noise(self, n: int) -> np.ndarray:
-        """``n`` samples of measurement noise from the plant's generator (zeros by default)."""
-        return np.zeros(n)
+        """``n`` samples of measurement noise ``noise_rms * rng.standard_normal(n)``.
+
+        Zeros (and no draw from the generator) when ``noise_rms == 0``.
+        """
+        if self.noise_rms == 0.0:
+            return np.zeros(n)
+        return self.noise_rms * self.rng.standard_normal(n)
+
+    def _check_input_range(self, input_range) -> tuple[float, float]:
+        """Validate ``(low, high)`` with ``low < high`` (infinite bounds allowed, NaN not)."""
+        name = type(self).__name__
+        try:
+            low, high = (float(v) for v in input_range)
+        except (TypeError, ValueError):
+            raise ValidationError(f"input_range of {name} must be a pair (low, high); "
+                                  f"got {input_range!r}") from None
+        if np.isnan(low) or np.isnan(high) or not low < high:
+            raise ValidationError(f"input_range of {name} must satisfy low < high; "
+                                  f"got {input_range!r}")
+        return low, high
 
     def reset(self) -> None:
         """Return to the initial state (the noise generator is not rewound)."""
