@@ -52,13 +52,14 @@ class _RelaySuperposition(CompiledPlant):
         if bad.size:
             i = int(bad[0])
             raise ValidationError(f"hysterons of {name} must satisfy alpha >= beta; got alpha[{i}]"
-                                  f" = {self.alpha[i]!r} < beta[{i}] = {self.beta[i]!r}")
+                                  f" = {float(self.alpha[i])!r} < beta[{i}] = "
+                                  f"{float(self.beta[i])!r}")
         neg = np.flatnonzero(self.weights < 0)
         if neg.size:
             i = int(neg[0])
             raise ValidationError(f"weights (density) of {name} must be >= 0, otherwise the "
                                   f"branches are not monotone; got weights[{i}] = "
-                                  f"{self.weights[i]!r}")
+                                  f"{float(self.weights[i])!r}")
         self.input_range = self._check_input_range(input_range)
         self.linear = as_float(linear, "linear", name)
         self.offset = as_float(offset, "offset", name)
@@ -93,7 +94,7 @@ class _RelaySuperposition(CompiledPlant):
         if bad.size:
             i = int(bad[0])
             raise ValidationError(f"density of {name}.from_density must be finite and >= 0; got "
-                                  f"mu({alpha[i]:g}, {beta[i]:g}) = {mu[i]!r}")
+                                  f"mu({alpha[i]:g}, {beta[i]:g}) = {float(mu[i])!r}")
         keep = mu > 0
         if not keep.any():
             raise ValidationError(f"density of {name}.from_density is zero on every node")
