@@ -184,16 +184,18 @@ def random_interference(max_amplitude: float, sample_time: float, duration: floa
 
 def band_limited_noise(rms: float, cutoff: float, sample_time: float, duration: float, *,
                        seed=None, entry: str = "output") -> Disturbance:
-    """Gaussian white noise low-pass filtered (4th-order Butterworth, zero phase) at ``cutoff``
-    Hz and rescaled to the given ``rms`` exactly."""
+    """Gaussian white noise low-pass filtered (4th-order Butterworth, forward-backward, i.e.
+    zero phase) at ``cutoff`` Hz and rescaled to the given ``rms`` exactly."""
     owner = "band_limited_noise"
     level = as_float(rms, "rms", owner, low=0.0)
     t = time_axis(sample_time, duration, owner)
     nyquist = 0.5 / as_float(sample_time, "sample_time", owner)
     fc = as_float(cutoff, "cutoff", owner, low=0.0, high=nyquist, low_open=True, high_open=True)
-    white = np.random.default_rng(seed).standard_normal(t.size)
-    if t.size > 30:
-        white = sosfiltfilt(butter(4, fc / nyquist, output="sos"), white)
+    # Filter a longer record and keep its middle, so the filter's start-up transients (which
+    # are broadband) stay outside the returned window.
+    pad = int(np.ceil(5.0 / (fc * float(sample_time))))
+    white = np.random.default_rng(seed).standard_normal(t.size + 2 * pad)
+    white = sosfiltfilt(butter(4, fc / nyquist, output="sos"), white)[pad:pad + t.size]
     scale = np.sqrt(np.mean(white ** 2))
     return Disturbance(t, white * (level / scale) if scale > 0 else white, entry)
 
