@@ -10,8 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import butter, sosfiltfilt
-
 from ._validation import as_float, as_signal, as_vector, check_same_length
 from .errors import ValidationError
 
@@ -191,6 +189,8 @@ def band_limited_noise(rms: float, cutoff: float, sample_time: float, duration: 
     t = time_axis(sample_time, duration, owner)
     nyquist = 0.5 / as_float(sample_time, "sample_time", owner)
     fc = as_float(cutoff, "cutoff", owner, low=0.0, high=nyquist, low_open=True, high_open=True)
+    from scipy.signal import butter, sosfiltfilt  # imported here: keeps `import hystcomp` light
+
     # Filter a longer record and keep its middle, so the filter's start-up transients (which
     # are broadband) stay outside the returned window.
     pad = int(np.ceil(5.0 / (fc * float(sample_time))))
