@@ -1,30 +1,16 @@
-"""Stand-in plants for the control tests until the plants branch (issue 4) is merged.
+"""Plants for the control tests.
 
-``StaticPIPlant`` is a compiled plant whose kernel evaluates a play-form PI model with input
-saturation (the lead swaps it for ``hystcomp.plants.PIPlant`` at merge); ``PythonPIPlant`` is the
-same plant as a plain Python object with ``reset()``/``step()`` only, for the any-plant path.
+``StaticPIPlant`` builds the compiled :class:`~hystcomp.plants.PIPlant` on a small demo model;
+``PythonPIPlant`` is the same plant as a plain Python object with ``reset()``/``step()`` only,
+for the any-plant path.
 """
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
-from hystcomp._kernels.operators import play_value
 from hystcomp.models import PIModel
-from hystcomp.plants import CompiledPlant, PlantKernel
-
-
-@nb.njit(cache=True)
-def _pi_plant_step(u, params, state):
-    thresholds, weights, p0, offset, lo, hi = params
-    x = min(hi, max(lo, u))
-    acc = 0.0
-    for i in range(thresholds.size):
-        z = play_value(x, thresholds[i], state[i])
-        state[i] = z
-        acc += weights[i] * z
-    return p0 * x + acc + offset
+from hystcomp.plants import PIPlant
 
 
 def demo_model(n: int = 8) -> PIModel:
@@ -33,29 +19,11 @@ def demo_model(n: int = 8) -> PIModel:
     return PIModel(0.5, r, 0.6 * np.exp(-5.0 * r) / n * 4.0, input_unit="T", output_unit="mm")
 
 
-class StaticPIPlant(CompiledPlant):
-    """y(k) = PI[sat(u)](k) (+ optional seeded Gaussian measurement noise)."""
-
-    input_unit = "T"
-    output_unit = "mm"
-
-    def __init__(self, model: PIModel | None = None, input_range=(-np.inf, np.inf),
-                 noise_std: float = 0.0, seed: int = 0) -> None:
-        self.model = demo_model() if model is None else model
-        self.input_range = (float(input_range[0]), float(input_range[1]))
-        self.noise_std = noise_std
-        self._rng = np.random.default_rng(seed)
-        super().__init__()
-
-    def kernel(self) -> PlantKernel:
-        m = self.model
-        params = (m.thresholds, m.weights, m.p0, m.offset, *self.input_range)
-        return PlantKernel(_pi_plant_step, params, np.zeros(m.n_operators))
-
-    def measurement_noise(self, n: int) -> np.ndarray:
-        if self.noise_std == 0.0:
-            return np.zeros(n)
-        return self.noise_std * self._rng.standard_normal(n)
+def StaticPIPlant(model: PIModel | None = None, input_range=(-np.inf, np.inf),  # noqa: N802
+                  noise_std: float = 0.0, seed: int = 0) -> PIPlant:
+    """The built-in :class:`~hystcomp.plants.PIPlant` on :func:`demo_model` by default."""
+    return PIPlant(demo_model() if model is None else model, input_range,
+                   noise_rms=noise_std, seed=seed)
 
 
 class PythonPIPlant:

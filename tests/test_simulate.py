@@ -60,7 +60,7 @@ def test_streaming_equals_compiled_loop_bitwise():
     for ctrl in controllers:
         runs = []
         for engine in ("compiled", "python"):
-            plant._rng = np.random.default_rng(3)  # same noise draw for both engines
+            plant.rng = np.random.default_rng(3)  # same noise draw for both engines
             runs.append(simulate(plant, ctrl, REF, d, sample_time=TS, engine=engine))
         a, b = runs
         assert (a.engine, b.engine) == ("compiled", "python")

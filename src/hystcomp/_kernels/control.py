@@ -106,7 +106,9 @@ def _diverged(u, y, bound):
     return not (math.isfinite(u) and math.isfinite(y) and abs(y) <= bound)
 
 
-@nb.njit(cache=True)
+# Kernels that take the plant's step *function* as an argument cannot be found in numba's cache
+# (it would recompile and write a new cache file on every run), so they are compiled per process.
+@nb.njit(cache=False)
 def closed_loop_run(plant_step, plant_params, plant_state, r, ff, d_in, d_out, noise, y_init,
                     has_pid, p, s, bound, u_out, y_out):
     """The loop of :func:`hystcomp.simulate.simulate`; returns the number of samples completed.
@@ -140,7 +142,7 @@ def mean_squared_error_run(r, y, start):
     return acc / (r.size - start)
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=False, parallel=True)
 def batch_mse_run(plant_step, plant_params, states, r, ff, d_in, d_out, noise, y_init, params,
                   pid_states, bound, start, mse, n_done):
     """Per particle j: the closed loop with PID parameters ``params[j]``; MSE over k >= start.
@@ -159,7 +161,7 @@ def batch_mse_run(plant_step, plant_params, states, r, ff, d_in, d_out, noise, y
         mse[j] = mean_squared_error_run(r, y, start) if done == n else np.inf
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=False, parallel=True)
 def batch_signals_run(plant_step, plant_params, states, r, ff, d_in, d_out, noise, y_init,
                       params, pid_states, bound, u_out, y_out, n_done):
     """Like :func:`batch_mse_run` but records every particle's u and y (rows of u_out, y_out)."""
