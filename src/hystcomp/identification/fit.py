@@ -1,0 +1,207 @@
+"""Fitting Prandtl-Ishlinskii models to measured input/output records.
+
+Both fits are linear regressions once the thresholds are fixed (THEORY.md sections 2-3):
+
+* forward, play form (:func:`fit_pi`):
+  :math:`y(k) = p_0 u(k) + \\sum_i p_i F_{r_i}[u](k) + c`, a :class:`~hystcomp.PIModel`;
+* inverse, stop form (:func:`fit_inverse_pi`, the paper's direct inverse identification):
+  :math:`u(k) = a\\,y(k) + \\sum_i b_i E_{r_i}[y](k) + c`, a :class:`~hystcomp.StopPIModel`
+  that maps a desired output to the actuator input.
+
+The regressor row is :math:`\\varphi(k) = [x(k), O_{r_1}[x](k), \\dots, O_{r_n}[x](k), 1]`,
+computed over the whole record from the zero operator state (so the fitted model, run from its
+zero state, reproduces the fitted values); only rows ``start <= k < stop`` enter the criterion.
+The weights come from :class:`~hystcomp.identification.RWLS` (batch form by default, or the
+recursion), or, with ``monotone=True``, from the bounded least-squares problem on the same
+criterion with :math:`p_0, p_i \\ge 0` (resp. :math:`a, b_i \\ge 0`) solved by
+:func:`scipy.optimize.lsq_linear` (BVLS) on the triangular reduction of the system. Those
+constraints make the forward model monotone with every cumulative slope
+:math:`P_i \\ge p_0`, hence invertible when :math:`p_0 > 0`; the stop-form inverse is then
+monotone with non-increasing slopes and its play form is invertible when :math:`a > 0`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.optimize import lsq_linear
+
+from .._validation import as_float, as_int, as_signal, as_thresholds, as_vector, check_same_length
+from ..errors import ValidationError
+from ..metrics import fit_metrics
+from ..models import PIModel, StopPIModel
+from ..operators import PlayOperatorBank, StopOperatorBank
+from .batch import reduce_batch
+from .rwls import RWLS
+
+__all__ = ["FitResult", "fit_pi", "fit_inverse_pi", "threshold_grid"]
+
+
+def threshold_grid(x, n_operators: int, span: float | None = None) -> np.ndarray:
+    """The default threshold grid: ``n`` thresholds evenly spaced strictly inside (0, span).
+
+    .. math:: r_i = \\frac{i}{n+1}\\,s, \\qquad i = 1, \\dots, n,
+              \\qquad s = \\tfrac{1}{2}(\\max x - \\min x) \\text{ by default}
+
+    Half the peak-to-peak range is where operators stop being useful: a play (or stop)
+    operator whose threshold exceeds half the amplitude of every reversal never leaves its
+    loading branch (THEORY.md section 2). ``r = 0`` is left out because ``F_0`` is the identity
+    (collinear with the linear term) and ``E_0 = 0``.
+
+    Examples
+    --------
+    >>> threshold_grid([-1.0, 1.0], 3).tolist()
+    [0.25, 0.5, 0.75]
+    """
+    n = as_int(n_operators, "n_operators", "threshold_grid", low=1)
+    if span is None:
+        xs = as_signal(x, "x", "threshold_grid")
+        span = 0.5 * float(np.max(xs) - np.min(xs))
+        if not span > 0:
+            raise ValidationError(f"x of threshold_grid must not be constant (the grid spans "
+                                  f"half its range); got range {2 * span!r}")
+    s = as_float(span, "span", "threshold_grid", low=0.0, low_open=True)
+    return s * np.arange(1, n + 1) / (n + 1)
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Result of :func:`fit_pi` / :func:`fit_inverse_pi`.
+
+    Attributes
+    ----------
+    model : PIModel or StopPIModel
+        The fitted model, to be run from its zero state on the whole record.
+    metrics : dict
+        ``rmse``, ``nrmse_percent``, ``max_abs_error`` of the fitted values over the fit window
+        (in the unit of the regression target).
+    settings : dict
+        Everything needed to repeat the fit (JSON-serialisable; goes into model files).
+    """
+
+    model: PIModel | StopPIModel
+    metrics: dict[str, float]
+    settings: dict[str, Any] = field(default_factory=dict)
+
+
+def _fit(x, target, *, kind: str, n_operators, thresholds, span, start, stop, sample_weights,
+         forgetting_factor, initial_covariance, method, solver, monotone, x_unit, target_unit):
+    owner = "fit_pi" if kind == "pi" else "fit_inverse_pi"
+    xs = as_signal(x, "y" if kind == "inverse" else "u", owner)
+    ts = as_signal(target, "u" if kind == "inverse" else "y", owner)
+    check_same_length(xs, "u", ts, "y", owner)
+    n_total = xs.size
+    k0 = as_int(start, "start", owner, low=0, high=n_total - 1)
+    k1 = n_total if stop is None else as_int(stop, "stop", owner, low=k0 + 1, high=n_total)
+    if k1 - k0 < 2:
+        raise ValidationError(f"the fit window of {owner} needs at least 2 samples; "
+                              f"got start={k0}, stop={k1}")
+    if thresholds is None:
+        r = threshold_grid(xs[k0:k1], n_operators, span)
+        rule = "r_i = i/(n+1) * span, span = " + ("(max - min)/2 of the fitted regressor input"
+                                                  if span is None else "given")
+    else:
+        r = as_thresholds(thresholds, "thresholds", owner)
+        rule = "given"
+    if method not in ("batch", "recursive"):
+        raise ValidationError(f"method of {owner} must be 'batch' or 'recursive'; got {method!r}")
+    if monotone and method != "batch":
+        raise ValidationError(f"monotone=True of {owner} needs method='batch' (bounded least "
+                              f"squares has no recursive form); got method={method!r}")
+    w = None
+    if sample_weights is not None:
+        w = as_vector(sample_weights, "sample_weights", owner, length=n_total)[k0:k1]
+    bank = PlayOperatorBank(r) if kind == "pi" else StopOperatorBank(r)
+    ops, _ = bank.run(xs)
+    Phi = np.empty((k1 - k0, r.size + 2))
+    Phi[:, 0] = xs[k0:k1]
+    Phi[:, 1:-1] = ops[k0:k1]
+    Phi[:, -1] = 1.0
+    del ops
+    est = RWLS(r.size + 2, forgetting_factor=forgetting_factor,
+               initial_covariance=initial_covariance, solver=solver)
+    if monotone:
+        Phi, y_fit, wv = est._rows(Phi, ts[k0:k1], w)
+        R, z = reduce_batch(Phi, y_fit, wv, est.forgetting_factor, est.initial_covariance,
+                            np.zeros(r.size + 2), solver)
+        lower = np.zeros(r.size + 2)
+        lower[-1] = -np.inf
+        theta = lsq_linear(R, z, bounds=(lower, np.inf), method="bvls").x
+    else:
+        theta = est.fit(Phi, ts[k0:k1], w, method=method).params_
+    linear, weights, offset = float(theta[0]), theta[1:-1], float(theta[-1])
+    if kind == "pi":
+        model = PIModel(linear, r, weights, offset, input_unit=x_unit, output_unit=target_unit)
+    else:
+        model = StopPIModel(linear, r, weights, offset, input_unit=x_unit,
+                            output_unit=target_unit)
+    fitted = model(xs)
+    settings = {
+        "model": kind, "n_operators": int(r.size), "threshold_rule": rule,
+        "threshold_span": float(r[-1] * (r.size + 1) / r.size) if rule != "given" else None,
+        "start": k0, "stop": k1, "forgetting_factor": est.forgetting_factor,
+        "initial_covariance": est.initial_covariance, "method": method, "solver": solver,
+        "monotone": bool(monotone), "sample_weights": sample_weights is not None,
+    }
+    return FitResult(model, fit_metrics(ts[k0:k1], fitted[k0:k1]), settings)
+
+
+def fit_pi(u, y, *, n_operators: int = 20, thresholds=None, span: float | None = None,
+           start: int = 0, stop: int | None = None, sample_weights=None,
+           forgetting_factor: float = 1.0, initial_covariance: float = 1e4,
+           method: str = "batch", solver: str = "qr", monotone: bool = False,
+           input_unit: str = "", output_unit: str = "") -> FitResult:
+    """Fit a forward PI model (play form) :math:`y = p_0 u + \\sum_i p_i F_{r_i}[u] + c`.
+
+    Parameters
+    ----------
+    u, y : array_like, shape (N,)
+        Actuator input and measured output.
+    n_operators : int, default 20
+        Number of play operators (ignored when ``thresholds`` is given).
+    thresholds : array_like, optional
+        Explicit thresholds; default :func:`threshold_grid` of ``u`` over the fit window.
+    span : float, optional
+        Span of the default grid; default half the range of ``u`` over the fit window.
+    start, stop : int
+        Fit window ``start <= k < stop`` (operators still run from sample 0).
+    sample_weights : array_like, shape (N,), optional
+        :math:`\\alpha_k > 0`.
+    forgetting_factor, initial_covariance, method, solver
+        Passed to :class:`~hystcomp.identification.RWLS`.
+    monotone : bool, default False
+        Constrain :math:`p_0, p_i \\ge 0` (monotone, invertible if :math:`p_0 > 0`).
+    input_unit, output_unit : str
+
+    Returns
+    -------
+    FitResult
+    """
+    return _fit(u, y, kind="pi", n_operators=n_operators, thresholds=thresholds, span=span,
+                start=start, stop=stop, sample_weights=sample_weights,
+                forgetting_factor=forgetting_factor, initial_covariance=initial_covariance,
+                method=method, solver=solver, monotone=monotone, x_unit=input_unit,
+                target_unit=output_unit)
+
+
+def fit_inverse_pi(u, y, *, n_operators: int = 2000, thresholds=None, span: float | None = None,
+                   start: int = 0, stop: int | None = None, sample_weights=None,
+                   forgetting_factor: float = 1.0, initial_covariance: float = 1e4,
+                   method: str = "batch", solver: str = "qr", monotone: bool = False,
+                   input_unit: str = "", output_unit: str = "") -> FitResult:
+    """Fit an inverse PI model directly: :math:`u = a y + \\sum_i b_i E_{r_i}[y] + c`.
+
+    The regressors are stop operators of the measured output ``y`` (plus ``y`` itself and an
+    offset), the target is the actuator input ``u`` (Zhou et al. 2016, section 2.3: 2000 stop
+    operators, weights by RWLS). The returned :class:`~hystcomp.StopPIModel` maps a desired
+    output (unit ``output_unit``) to the input (unit ``input_unit``). Parameters as in
+    :func:`fit_pi`; the default grid spans half the range of ``y`` over the fit window, and
+    ``monotone=True`` constrains :math:`a, b_i \\ge 0`. Metrics are in the unit of ``u``.
+    """
+    return _fit(y, u, kind="inverse", n_operators=n_operators, thresholds=thresholds, span=span,
+                start=start, stop=stop, sample_weights=sample_weights,
+                forgetting_factor=forgetting_factor, initial_covariance=initial_covariance,
+                method=method, solver=solver, monotone=monotone, x_unit=output_unit,
+                target_unit=input_unit)
