@@ -9,6 +9,7 @@ import click
 from .._version import __version__
 from ..errors import HystcompError
 from .demo import demo
+from .identify import identify
 
 
 class _Group(click.Group):
@@ -28,6 +29,7 @@ def cli() -> None:
 
 
 cli.add_command(demo)
+cli.add_command(identify)
 
 
 def main(argv: list[str] | None = None) -> int:
