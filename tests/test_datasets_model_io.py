@@ -1,0 +1,124 @@
+"""Datasets (CSV / NPZ loading errors), model files (exact round trip, refusals), CLI."""
+
+import json
+
+import numpy as np
+import pytest
+
+from hystcomp import PIModel, StopPIModel
+from hystcomp.cli.main import main
+from hystcomp.datasets import Dataset, load_csv, load_npz
+from hystcomp.errors import DataFileError
+from hystcomp.model_io import load_model, read_provenance, save_model
+
+
+def _write(tmp_path, text, name="d.csv"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_load_csv_headerless_by_index_and_header_by_name(tmp_path):
+    p = _write(tmp_path, ",0,1.5,0\n,0.1,2.5,1\n,0.2,3.5,2\n")
+    ds = load_csv(p, t=1, u=3, y=2)
+    assert ds.t.tolist() == [0, 0.1, 0.2] and ds.u.tolist() == [0, 1, 2]
+    assert ds.y.tolist() == [1.5, 2.5, 3.5] and len(ds.sha256) == 64
+    q = _write(tmp_path, "time,volt,disp\n0,1,2\n1,3,4\n", "h.csv")
+    ds2 = load_csv(q, t="time", u="volt", y="disp")
+    assert ds2.u.tolist() == [1, 3] and ds2.y.tolist() == [2, 4]
+
+
+@pytest.mark.parametrize("text, kwargs, match", [
+    ("0,1,2\n1,nan,3\n", {}, r"row 2: u is not finite"),
+    ("0,1,2\n1,1,inf\n", {}, r"row 2: y is not finite"),
+    ("0,1,2\n1,1,2\n1,1,2\n", {}, r"row 3: time must be strictly increasing"),
+    ("0,1,2\n", {}, r"at least 2 samples; got 1"),
+    ("0,1,2\n1,abc,2\n", {}, r"row 2: column 1 \(u\) is not a number: 'abc'"),
+    ("0,1,2\n1,,2\n", {}, r"row 2: column 1 \(u\) is empty"),
+    ("0,1,2\n1,2\n", {}, r"row 2: column 2 \(y\) is missing"),
+    ("a,b,c\n0,1,2\n1,2,3\n", dict(t="a", u="b", y="zz"), r"column 'zz' for y is missing"),
+    ("0,1,2\n1,2,3\n", dict(y="disp"), r"is a name but the file has no header"),
+])
+def test_load_csv_errors_name_file_row_problem(tmp_path, text, kwargs, match):
+    p = _write(tmp_path, text)
+    with pytest.raises(DataFileError, match=match) as info:
+        load_csv(p, **kwargs)
+    assert str(p) in str(info.value)
+
+
+def test_load_npz_and_errors(tmp_path):
+    p = tmp_path / "r.npz"
+    np.savez(p, t=[0.0, 1.0, 2.0], u=[0.0, 1.0, 0.0], y=[0.0, 2.0, 1.0])
+    assert load_npz(p).y.tolist() == [0.0, 2.0, 1.0]
+    q = tmp_path / "bad.npz"
+    np.savez(q, t=[0.0, 1.0], u=[0.0, 1.0, 2.0], y=[0.0, 1.0])
+    with pytest.raises(DataFileError, match="same length"):
+        load_npz(q)
+    with pytest.raises(DataFileError, match="array 'volt' is missing"):
+        load_npz(p, u="volt")
+    with pytest.raises(DataFileError, match="not a readable NPZ"):
+        load_npz(_write(tmp_path, "garbage", "x.npz"))
+
+
+def test_dataset_resample_trim_split():
+    ds = Dataset([0.0, 1.0, 3.0], [0.0, 1.0, 3.0], [0.0, 2.0, 6.0])
+    r = ds.resample(0.5)
+    assert r.t.tolist() == [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
+    assert np.allclose(r.y, 2 * r.t)
+    assert ds.trim(0.5, 3.0).t.tolist() == [1.0, 3.0]
+    a, b = r.split(4 / 7)
+    assert len(a) == 4 and len(b) == 3 and b.t[0] == 2.0
+    with pytest.raises(DataFileError, match="strictly increasing"):
+        Dataset([0.0, 0.0], [1.0, 1.0], [1.0, 1.0])
+
+
+@pytest.mark.parametrize("model", [
+    PIModel(0.1 + 0.2, [0.0, 1 / 3, 0.7], [1 / 7, -2e-17, 3.14159], 1e-300,
+            input_unit="V", output_unit="um"),
+    StopPIModel(np.pi, [0.1, 0.2], [np.e, -1 / 3], -0.5, input_unit="um", output_unit="V"),
+])
+def test_model_round_trip_is_exact(tmp_path, model):
+    p = save_model(model, tmp_path / "m.json", provenance={"data_sha256": "ab", "n": 3})
+    back = load_model(p)
+    assert type(back) is type(model) and back == model
+    assert read_provenance(p) == {"data_sha256": "ab", "n": 3}
+
+
+def test_load_model_refuses_bad_files(tmp_path):
+    good = json.loads(save_model(PIModel(1.0, [0.0], [1.0]), tmp_path / "g.json").read_text())
+    cases = {
+        "corrupt": ("{not json", r"invalid JSON at line 1"),
+        "format": (json.dumps({"a": 1}), "not a hystcomp model file"),
+        "version": (json.dumps({**good, "schema_version": 99}), "incompatible schema_version 99"),
+        "type": (json.dumps({**good, "model_type": "Preisach"}), "unknown model_type 'Preisach'"),
+        "missing": (json.dumps({k: v for k, v in good.items() if k != "weights"}),
+                    "missing field 'weights'"),
+        "length": (json.dumps({**good, "weights": [1.0, 2.0]}), "invalid model parameters"),
+        "value": (json.dumps({**good, "thresholds": ["x"]}), r"thresholds\[0\] must be a finite"),
+    }
+    for name, (text, match) in cases.items():
+        p = _write(tmp_path, text, f"{name}.json")
+        with pytest.raises(DataFileError, match=match) as info:
+            load_model(p)
+        assert str(p) in str(info.value)
+
+
+def test_cli_identify_writes_model_and_png(tmp_path, capsys):
+    t = np.arange(3000) / 1000.0
+    u = np.exp(-0.5 * t) * np.sin(2 * np.pi * 3 * t)
+    y = PIModel(0.8, [0.2, 0.4], [0.3, 0.2])(u)
+    data = tmp_path / "rec.csv"
+    data.write_text("t,u,y\n" + "\n".join(f"{float(a)!r},{float(b)!r},{float(c)!r}" for a, b, c in zip(t, u, y)))
+    out = tmp_path / "m.json"
+    rc = main(["identify", str(data), "--model", "inverse-pi", "--operators", "30", "-o",
+               str(out), "--columns", "t,u,y", "--train-fraction", "0.7"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "validation" in text and "NRMSE" in text
+    assert isinstance(load_model(out), StopPIModel)
+    assert (tmp_path / "m.png").stat().st_size > 1000
+    prov = read_provenance(out)
+    assert prov["fit_settings"]["n_operators"] == 30 and len(prov["data_sha256"]) == 64
+    rc = main(["identify", str(tmp_path / "nope.csv"), "-o", str(out)])
+    assert rc == 2
+    assert "no such file" in capsys.readouterr().err
