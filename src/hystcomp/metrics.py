@@ -99,3 +99,15 @@ def tracking_metrics(e, reference, start: int = 0) -> dict[str, float]:
         "max_abs_error": max_abs_error(e, start),
         "nrmse_percent": nrmse_percent(e, reference, start),
     }
+
+
+def fit_metrics(target, predicted, start: int = 0) -> dict[str, float]:
+    """Fit quality of a model output: ``{"rmse", "nrmse_percent", "max_abs_error"}``.
+
+    With :math:`e = \\text{target} - \\text{predicted}` over ``k >= start``; NRMSE is relative to
+    the range of ``target``.
+    """
+    t = np.asarray(target, dtype=float)
+    e = t - np.asarray(predicted, dtype=float)
+    return {"rmse": rmse(e, start), "nrmse_percent": nrmse_percent(e, t, start),
+            "max_abs_error": max_abs_error(e, start)}

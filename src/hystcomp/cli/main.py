@@ -9,6 +9,7 @@ import click
 from .._version import __version__
 from ..errors import HystcompError
 from .demo import demo
+from .identify import identify
 from .simulate import simulate
 
 
@@ -29,6 +30,7 @@ def cli() -> None:
 
 
 cli.add_command(demo)
+cli.add_command(identify)
 cli.add_command(simulate)
 
 
