@@ -1,0 +1,79 @@
+"""Identification experiments on a plant: excite it, record input/output, fit the inverse.
+
+Only the plant's input/output data reach the fit (no internal parameters), so the controller
+faces the real mismatch between the plant's model class and the PI model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._validation import as_float, as_int
+from .datasets import Dataset
+from .identification import FitResult, fit_inverse_pi
+from .signals import Signal, time_axis
+
+__all__ = ["identification_excitation", "record", "identify_inverse"]
+
+
+def identification_excitation(input_range: tuple[float, float], sample_time: float, *,
+                              frequency: float = 2.0, periods: int = 6, full_periods: int = 2,
+                              floor: float = 0.1) -> Signal:
+    """One-sided excitation over the plant's input range with nested minor loops.
+
+    .. math::
+
+        u(t) = u_{\\min} + (u_{\\max} - u_{\\min})\\,a(t)\\,\\frac{1 - \\cos 2\\pi f t}{2}
+
+    with envelope :math:`a(t) = 1` for the first ``full_periods`` periods (the major loop),
+    then falling linearly to ``floor`` at the end: every period reverses inside the previous
+    one, so the reversals cover every operator threshold (THEORY.md section 4, excitation).
+    """
+    owner = "identification_excitation"
+    lo, hi = (as_float(v, "input_range", owner) for v in input_range)
+    f = as_float(frequency, "frequency", owner, low=0.0, low_open=True)
+    n_per = as_int(periods, "periods", owner, low=1)
+    n_full = as_int(full_periods, "full_periods", owner, low=0, high=n_per)
+    fl = as_float(floor, "floor", owner, low=0.0, high=1.0)
+    t = time_axis(sample_time, n_per / f, owner)
+    cycles = t * f
+    if n_per > n_full:
+        env = np.clip(1.0 - (1.0 - fl) * (cycles - n_full) / (n_per - n_full), fl, 1.0)
+    else:
+        env = np.ones_like(t)
+    return Signal(t, lo + (hi - lo) * env * 0.5 * (1.0 - np.cos(2 * np.pi * cycles)))
+
+
+def record(plant, u: Signal) -> Dataset:
+    """Reset ``plant``, apply ``u`` and return the measured :class:`~hystcomp.datasets.Dataset`.
+
+    Uses the compiled ``simulate`` of built-in plants, else steps any ``reset()/step()`` plant.
+    """
+    plant.reset()
+    if hasattr(plant, "simulate"):
+        y = plant.simulate(u.values)
+    else:
+        y = np.array([plant.step(float(v)) for v in u.values])
+    return Dataset(u.t, u.values, y, input_unit=getattr(plant, "input_unit", ""),
+                   output_unit=getattr(plant, "output_unit", ""),
+                   source=f"identification experiment on {type(plant).__name__}")
+
+
+def identify_inverse(data: Dataset, *, n_operators: int = 2000, band: float = 0.02,
+                     **fit_options) -> FitResult:
+    """Fit the paper's inverse PI model (stop operators of y -> u) to recorded data.
+
+    Samples whose output lies in the outer ``band`` fraction of the output range (the
+    plant's dead zone below the onset field and its saturation) get weight 1e-4 instead of 1:
+    there the input is not a function of the output, and a tracking reference stays inside.
+    These are the per-sample weights :math:`\\alpha_t` of the weighted least-squares
+    criterion (THEORY.md section 4).
+    """
+    b = as_float(band, "band", "identify_inverse", low=0.0, high=0.5)
+    y = data.y
+    lo, hi = float(y.min()), float(y.max())
+    inside = (y > lo + b * (hi - lo)) & (y < hi - b * (hi - lo))
+    weights = np.where(inside, 1.0, 1e-4)
+    return fit_inverse_pi(data.u, y, n_operators=n_operators, sample_weights=weights,
+                          input_unit=data.input_unit, output_unit=data.output_unit,
+                          **fit_options)
