@@ -108,6 +108,8 @@ def _diverged(u, y, bound):
 
 # Kernels that take the plant's step *function* as an argument cannot be found in numba's cache
 # (it would recompile and write a new cache file on every run), so they are compiled per process.
+# The batch kernels loop over particles sequentially: numba's parallel loops cannot pass the
+# plants' nested parameter tuples (e.g. MSMA's composed kernel) to their worker functions.
 @nb.njit(cache=False)
 def closed_loop_run(plant_step, plant_params, plant_state, r, ff, d_in, d_out, noise, y_init,
                     has_pid, p, s, bound, u_out, y_out):
@@ -142,7 +144,7 @@ def mean_squared_error_run(r, y, start):
     return acc / (r.size - start)
 
 
-@nb.njit(cache=False, parallel=True)
+@nb.njit(cache=False)
 def batch_mse_run(plant_step, plant_params, states, r, ff, d_in, d_out, noise, y_init, params,
                   pid_states, bound, start, mse, n_done):
     """Per particle j: the closed loop with PID parameters ``params[j]``; MSE over k >= start.
@@ -152,7 +154,7 @@ def batch_mse_run(plant_step, plant_params, states, r, ff, d_in, d_out, noise, y
     sample where it stopped in ``n_done``; particles share nothing writable.
     """
     n = r.size
-    for j in nb.prange(params.shape[0]):
+    for j in range(params.shape[0]):
         u = np.empty(n)
         y = np.empty(n)
         done = closed_loop_run(plant_step, plant_params, states[j], r, ff, d_in, d_out, noise,
@@ -161,11 +163,11 @@ def batch_mse_run(plant_step, plant_params, states, r, ff, d_in, d_out, noise, y
         mse[j] = mean_squared_error_run(r, y, start) if done == n else np.inf
 
 
-@nb.njit(cache=False, parallel=True)
+@nb.njit(cache=False)
 def batch_signals_run(plant_step, plant_params, states, r, ff, d_in, d_out, noise, y_init,
                       params, pid_states, bound, u_out, y_out, n_done):
     """Like :func:`batch_mse_run` but records every particle's u and y (rows of u_out, y_out)."""
-    for j in nb.prange(params.shape[0]):
+    for j in range(params.shape[0]):
         n_done[j] = closed_loop_run(plant_step, plant_params, states[j], r, ff, d_in, d_out,
                                     noise, y_init, True, params[j], pid_states[j], bound,
                                     u_out[j], y_out[j])

@@ -1,0 +1,184 @@
+"""The paper's whole study on the default MSMA actuator (Zhou et al. 2016, section 3).
+
+Stages: identification experiment on the plant (input/output data only) -> 2000-stop-operator
+inverse by RWLS -> open-loop inverse feedforward without/with the 0.02 mm interference ->
+hybrid control with hand-tuned, crossover-PSO and classical-PSO gains, without/with the
+interference. :func:`run_study` returns a :class:`Study` holding every result;
+:mod:`hystcomp.reproduce.outputs` writes the figures, ``results.json`` and ``report.md``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..control import PID, HybridController, InverseFeedforward
+from ..experiments import identification_excitation, identify_inverse, record
+from ..identification import FitResult
+from ..models import StopPIModel
+from ..plants import MSMAActuator
+from ..signals import Disturbance, Signal, one_sided_sinusoid, random_interference
+from ..simulate import SimulationResult, simulate, simulate_gains
+from ..tuning import TuningResult, crossover_pso, pso
+
+__all__ = ["Study", "run_study", "SCENARIOS"]
+
+#: scenario name -> (controller label, disturbed?)
+SCENARIOS = {
+    "open_loop": ("open loop", False),
+    "open_loop_disturbed": ("open loop", True),
+    "hybrid": ("crossover PSO", False),
+    "hybrid_disturbed": ("crossover PSO", True),
+    "hybrid_hand": ("hand-tuned", False),
+    "hybrid_hand_disturbed": ("hand-tuned", True),
+    "hybrid_pso": ("classical PSO", False),
+    "hybrid_pso_disturbed": ("classical PSO", True),
+}
+
+
+@dataclass
+class Study:
+    """Everything the reproduction computed (inputs of the figures, tables and report)."""
+
+    config: dict[str, Any]
+    seeds: dict[str, int]
+    data: Any
+    fit: FitResult
+    reference: Signal
+    interference: Disturbance
+    compensation: np.ndarray
+    simulations: dict[str, SimulationResult] = field(default_factory=dict)
+    gains: dict[str, list[float]] = field(default_factory=dict)
+    tuning: dict[str, TuningResult] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def _effective(cfg: dict[str, Any]) -> dict[str, Any]:
+    """Apply ``quick_overrides`` when ``quick`` is set (a copy)."""
+    import copy
+
+    c = copy.deepcopy(cfg)
+    if c["quick"]:
+        q = c["quick_overrides"]
+        c["identification"]["n_operators"] = q["identification_n_operators"]
+        c["reference"]["samples"] = q["reference_samples"]
+        c["tuning"]["max_iter"] = q["tuning_max_iter"]
+    return c
+
+
+def _seeds(root: int) -> dict[str, int]:
+    """Independent child seeds of the root seed (numpy SeedSequence spawning)."""
+    names = ("plant_noise", "interference", "crossover_pso", "pso")
+    children = np.random.SeedSequence(root).spawn(len(names))
+    return {n: int(c.generate_state(1)[0]) for n, c in zip(names, children)}
+
+
+def _plant(cfg: dict[str, Any], noise_seed: int) -> MSMAActuator:
+    p = cfg["plant"]
+    return MSMAActuator(sample_time=p["sample_time"], noise_rms=p["noise_rms"],
+                        coil_time_constant=p["coil_time_constant"] or None,
+                        natural_frequency=400.0 if p["mechanics"] else None, seed=noise_seed)
+
+
+def run_study(config: dict[str, Any], progress: Callable[[str], None] | None = None) -> Study:
+    """Run the whole study for a validated configuration (see :func:`load_config`).
+
+    ``progress(stage)`` is called at the start of each stage. Every simulation uses a fresh
+    plant with the same noise seed, so all scenarios see the same sensor noise, and the same
+    seeds give the same numbers.
+    """
+    cfg = _effective(config)
+    say = progress or (lambda stage: None)
+    seeds = _seeds(cfg["seed"])
+    ts = cfg["plant"]["sample_time"]
+    timings: dict[str, float] = {}
+
+    def plant() -> MSMAActuator:
+        return _plant(cfg, seeds["plant_noise"])
+
+    say("identification experiment")
+    t0 = time.perf_counter()
+    ic = cfg["identification"]
+    p0 = plant()
+    excitation = identification_excitation(p0.input_range, ts, frequency=ic["excitation_frequency"],
+                                           periods=ic["excitation_periods"],
+                                           floor=ic["excitation_floor"])
+    data = record(p0, excitation)
+    say(f"fitting the {ic['n_operators']}-stop-operator inverse (RWLS)")
+    fit = identify_inverse(data, n_operators=ic["n_operators"], method=ic["method"],
+                           solver=ic["solver"], monotone=ic["monotone"],
+                           forgetting_factor=ic["forgetting_factor"],
+                           initial_covariance=ic["initial_covariance"])
+    inverse: StopPIModel = fit.model
+    timings["identification"] = time.perf_counter() - t0
+
+    rc = cfg["reference"]
+    duration = rc["samples"] * ts
+    reference = one_sided_sinusoid(rc["amplitude"], rc["frequency"], ts, duration,
+                                   offset=rc["offset"])
+    reference = Signal(reference.t[:rc["samples"]], reference.values[:rc["samples"]])
+    interference = random_interference(cfg["interference"]["amplitude"], ts, duration,
+                                       hold_time=cfg["interference"]["hold_time"],
+                                       seed=seeds["interference"])
+    interference = Disturbance(interference.t[:rc["samples"]],
+                               interference.values[:rc["samples"]], interference.entry)
+    start = int(round(cfg["metrics"]["skip_periods"] / rc["frequency"] / ts))
+    if start >= rc["samples"] - 1:
+        from ..errors import ConfigError
+
+        raise ConfigError(f"config key metrics.skip_periods leaves no samples to evaluate; "
+                          f"got {cfg['metrics']['skip_periods']!r}")
+    study = Study(cfg, seeds, data, fit, reference, interference,
+                  compensation=inverse(reference.values), timings=timings)
+
+    u_min, u_max = p0.input_range
+
+    def hybrid(gains) -> HybridController:
+        pid = PID(*gains, ts, form=cfg["pid"]["form"], u_min=u_min, u_max=u_max)
+        return HybridController(inverse, pid, u_min=u_min, u_max=u_max)
+
+    def run(name: str, controller) -> None:
+        disturbed = SCENARIOS[name][1]
+        study.simulations[name] = simulate(plant(), controller, reference,
+                                           interference if disturbed else None, start=start)
+
+    say("open-loop inverse feedforward")
+    t0 = time.perf_counter()
+    run("open_loop", InverseFeedforward(inverse))
+    run("open_loop_disturbed", InverseFeedforward(inverse))
+    timings["open_loop"] = time.perf_counter() - t0
+
+    hand = cfg["pid"]["hand_tuned"]
+    tc = cfg["tuning"]
+    bounds = np.column_stack([tc["bounds_low"], tc["bounds_high"]])
+    template = hybrid(hand)
+
+    def objective(gains: np.ndarray) -> np.ndarray:
+        # the fitness of paper step 1d): tracking MSE of the closed loop over the run, with
+        # the same sensor noise for every particle and every iteration
+        return simulate_gains(plant(), template, reference, gains, start=start).mse
+
+    for key, method, fn in (("crossover_pso", "crossover PSO", crossover_pso),
+                            ("pso", "classical PSO", pso)):
+        say(f"tuning the PID gains: {method} (N = {tc['n_particles']}, "
+            f"{tc['max_iter']} iterations)")
+        t0 = time.perf_counter()
+        study.tuning[key] = fn(objective, hand, bounds, n_particles=tc["n_particles"],
+                               max_iter=tc["max_iter"], init_spread=tc["init_spread"],
+                               seed=seeds[key])
+        timings[key] = time.perf_counter() - t0
+
+    study.gains = {"hand-tuned": [float(g) for g in hand],
+                   "crossover PSO": [float(g) for g in study.tuning["crossover_pso"].x],
+                   "classical PSO": [float(g) for g in study.tuning["pso"].x]}
+    say("hybrid control")
+    t0 = time.perf_counter()
+    for name, (label, _) in SCENARIOS.items():
+        if name.startswith("hybrid"):
+            run(name, hybrid(study.gains[label]))
+    timings["hybrid"] = time.perf_counter() - t0
+    return study
