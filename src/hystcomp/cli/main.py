@@ -10,6 +10,7 @@ from .._version import __version__
 from ..errors import HystcompError
 from .demo import demo
 from .identify import identify
+from .reproduce import reproduce
 from .simulate import simulate
 
 
@@ -31,6 +32,7 @@ def cli() -> None:
 
 cli.add_command(demo)
 cli.add_command(identify)
+cli.add_command(reproduce)
 cli.add_command(simulate)
 
 

@@ -1,0 +1,42 @@
+"""``hystcomp reproduce``: run the paper's study and write figures, results.json and report.md."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import click
+
+
+@click.command()
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path),
+              default=None, help="TOML file overriding any key of the shipped default config.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("results"),
+              show_default=True, help="Output folder (replaced as a whole on success).")
+@click.option("--quick", is_flag=True, help="A reduced run (fewer operators and iterations).")
+def reproduce(config_path: Path | None, out: Path, quick: bool) -> None:
+    """Reproduce Zhou et al. (2016) on the default MSMA actuator: figures 3, 7-18, the PSO
+    convergence plot, results.json and report.md (this run beside the paper's table)."""
+    from tqdm import tqdm
+
+    from ..reproduce import load_config, run_study, write_outputs
+
+    overrides = {"quick": True} if quick else {}
+    cfg = load_config(config_path, **overrides)  # refused before any work starts
+    t0 = time.perf_counter()
+    with tqdm(total=7, desc="reproduce", unit="stage", leave=False,
+              bar_format="{desc}: {n}/{total} {bar} {elapsed} {postfix}") as bar:
+        def progress(stage: str) -> None:
+            bar.set_postfix_str(stage)
+            bar.update(1)
+
+        study = run_study(cfg, progress)
+        write_outputs(study, out, progress)
+    res = study.simulations
+    click.echo(f"{'scenario':24s} {'error rate':>11s} {'MSE [mm^2]':>12s} {'max|e| [mm]':>12s}")
+    for name, r in res.items():
+        m = r.metrics
+        click.echo(f"{name:24s} {m['error_rate_percent']:10.2f}% {m['mse']:12.4g} "
+                   f"{m['max_abs_error']:12.4g}")
+    click.echo(f"wrote {out}/ (report.md, results.json, {2 * 14} figures) in "
+               f"{time.perf_counter() - t0:.1f} s")

@@ -1,0 +1,103 @@
+"""The paper's figures from a :class:`~hystcomp.reproduce.pipeline.Study` (matplotlib, no pyplot).
+
+Names follow the paper: fig03 stop-operator loop, fig07 compensation signal, fig08-10 open-loop
+tracking / relation / error, fig11 interference, fig12-13 open loop under interference,
+fig14-16 hybrid tracking / relation / error, fig17-18 hybrid under interference, and the PSO
+convergence plot (crossover vs classical).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from ..control.plotting import plot_error, plot_tracking
+from ..operators import StopOperator
+from ..tuning.plotting import plot_convergence
+
+
+def _figure(title: str):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    return fig, ax
+
+
+def fig03_stop_operator(threshold: float = 0.25):
+    """Fig. 3: the stop operator E_r of a decaying sinusoid, output against input."""
+    fig, ax = _figure(f"Stop operator, r = {threshold:g}")
+    t = np.linspace(0.0, 4.0, 4001)
+    x = np.exp(-0.4 * t) * np.sin(2 * np.pi * t)
+    e, _ = StopOperator(threshold).run(x)
+    ax.plot(x, e, "b-")
+    ax.set_xlabel("input x")
+    ax.set_ylabel("$E_r[x]$")
+    return fig
+
+
+def fig07_compensation(study):
+    """Fig. 7: the compensation signal u = PI^{-1}[yd] against time."""
+    fig, ax = _figure("Compensation signal from the inverse PI model")
+    ax.plot(study.reference.t, study.compensation, "b-")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("u [T]")
+    return fig
+
+
+def fig11_interference(study):
+    """Fig. 11: the given external interference."""
+    fig, ax = _figure("External interference")
+    ax.plot(study.interference.t, study.interference.values, "b-", lw=0.8)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("interference [mm]")
+    return fig
+
+
+def relation(result, title: str):
+    """Figs. 9 and 15: actual against desired displacement (a line when compensated)."""
+    fig, ax = _figure(title)
+    ax.plot(result.reference, result.y, "b-", lw=1.0, label="actual")
+    lo, hi = float(result.reference.min()), float(result.reference.max())
+    ax.plot([lo, hi], [lo, hi], "r--", lw=1.0, label="ideal")
+    ax.set_xlabel("desired displacement $y_d$ [mm]")
+    ax.set_ylabel("actual displacement y [mm]")
+    ax.legend()
+    return fig
+
+
+def _titled(plot: Callable, result, title: str):
+    fig = plot(result)
+    fig.axes[0].set_title(title)
+    return fig
+
+
+def all_figures(study) -> dict[str, object]:
+    """Every figure of the reproduction, keyed by its file stem."""
+    s = study.simulations
+    return {
+        "fig03_stop_operator": fig03_stop_operator(),
+        "fig07_compensation_signal": fig07_compensation(study),
+        "fig08_open_loop_tracking": _titled(plot_tracking, s["open_loop"], "Open loop: tracking"),
+        "fig09_open_loop_relation": relation(s["open_loop"], "Open loop: input-output relation"),
+        "fig10_open_loop_error": _titled(plot_error, s["open_loop"], "Open loop: tracking error"),
+        "fig11_interference": fig11_interference(study),
+        "fig12_open_loop_disturbed_tracking": _titled(
+            plot_tracking, s["open_loop_disturbed"], "Open loop under interference: tracking"),
+        "fig13_open_loop_disturbed_error": _titled(
+            plot_error, s["open_loop_disturbed"], "Open loop under interference: error"),
+        "fig14_hybrid_tracking": _titled(plot_tracking, s["hybrid"],
+                                         "Hybrid (crossover-PSO gains): tracking"),
+        "fig15_hybrid_relation": relation(s["hybrid"], "Hybrid: input-output relation"),
+        "fig16_hybrid_error": _titled(plot_error, s["hybrid"], "Hybrid: tracking error"),
+        "fig17_hybrid_disturbed_tracking": _titled(
+            plot_tracking, s["hybrid_disturbed"], "Hybrid under interference: tracking"),
+        "fig18_hybrid_disturbed_error": _titled(
+            plot_error, s["hybrid_disturbed"], "Hybrid under interference: error"),
+        "pso_convergence": plot_convergence(
+            [study.tuning["crossover_pso"], study.tuning["pso"]],
+            labels=["PSO with crossover and heredity", "classical PSO"]),
+    }

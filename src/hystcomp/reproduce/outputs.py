@@ -1,0 +1,152 @@
+"""Writing a study: figures (PNG and SVG), ``results.json`` and ``report.md``, atomically."""
+
+from __future__ import annotations
+
+import io
+import json
+import platform
+from pathlib import Path
+from typing import Any
+
+from .._atomic import atomic_directory
+from .._version import __version__
+from .figures import all_figures
+from .pipeline import SCENARIOS, Study
+
+#: Zhou et al. 2016, section 3: (error rate %, MSE) as printed (units not stated).
+PAPER = {
+    "open_loop": (0.67, 0.0023),
+    "open_loop_disturbed": (3.29, 0.0084),
+    "hybrid": (0.38, 0.0014),
+    "hybrid_disturbed": (1.65, 0.0046),
+}
+
+
+def _versions() -> dict[str, str]:
+    import matplotlib
+    import numba
+    import numpy
+    import scipy
+
+    return {"hystcomp": __version__, "python": platform.python_version(),
+            "numpy": numpy.__version__, "scipy": scipy.__version__, "numba": numba.__version__,
+            "matplotlib": matplotlib.__version__}
+
+
+def results_dict(study: Study) -> dict[str, Any]:
+    """The content of ``results.json`` (numbers only depend on the config and seeds)."""
+    unit = "mm"
+    scenarios = {}
+    for name, (label, disturbed) in SCENARIOS.items():
+        m = study.simulations[name].metrics
+        scenarios[name] = {
+            "controller": label, "interference": disturbed,
+            "error_rate_percent": m["error_rate_percent"],
+            "mse": m["mse"], "mse_unit": f"{unit}^2",
+            "rmse": m["rmse"], "rmse_unit": unit,
+            "max_abs_error": m["max_abs_error"], "max_abs_error_unit": unit,
+            "gains": None if name.startswith("open") else study.gains[label],
+        }
+    tuning = {key: {"best_cost_mse": r.fun, "gains": [float(v) for v in r.x], "iterations": r.nit,
+                    "evaluations": r.nfev, "best_history": [float(v) for v in r.best_history]}
+              for key, r in study.tuning.items()}
+    return {
+        "paper": "Zhou et al., J. Electr. Eng. Technol. 11(5), 2016",
+        "scenarios": scenarios,
+        "identification": {"n_operators": study.fit.model.n_operators,
+                           "samples": int(study.data.u.size),
+                           "fit_metrics_input_unit_T": study.fit.metrics},
+        "gains_units": ["T/mm", "T/(mm s)", "T s/mm"],
+        "gains": study.gains,
+        "tuning": tuning,
+        "seeds": study.seeds,
+        "versions": _versions(),
+        "config": study.config,
+    }
+
+
+def _row(name: str, res: dict, paper: tuple[float, float] | None) -> str:
+    s = res["scenarios"][name]
+    p = f"{paper[0]:.2f} % | {paper[1]:.4f}" if paper else "– | –"
+    return (f"| {name} | {p} | {s['error_rate_percent']:.2f} % | {s['mse']:.3g} mm² | "
+            f"{s['max_abs_error'] * 1000:.1f} µm |")
+
+
+def report_markdown(study: Study, res: dict, figures: list[str]) -> str:
+    """``report.md``: this run beside the paper, figures inline, and the discussion."""
+    sc = res["scenarios"]
+    g = study.gains
+    lines = [
+        "# Reproduction of Zhou et al. (2016) on the default MSMA actuator", "",
+        f"hystcomp {__version__}; seed {study.config['seed']}"
+        f"{' (quick run)' if study.config['quick'] else ''}; "
+        f"{study.fit.model.n_operators} stop operators; reference "
+        f"{study.config['reference']['samples']} samples at "
+        f"{study.config['plant']['sample_time']:g} s.", "",
+        "## Error rate and MSE: this run against the paper", "",
+        "| scenario | paper error rate | paper MSE | error rate | MSE | max abs error |",
+        "|---|---|---|---|---|---|",
+    ]
+    lines += [_row(n, res, PAPER.get(n)) for n in SCENARIOS]
+    lines += [
+        "", "Error rate = 100·max|e| / (max yd − min yd); MSE in mm². The paper prints its "
+        "MSE without a unit (and a 0.0067 mm maximum error next to an MSE of 0.0023, which "
+        "cannot both be in mm and mm²), so compare the error rates first.", "",
+        "## Gains", "",
+        "| gains | Kp [T/mm] | Ki [T/(mm s)] | Kd [T s/mm] |", "|---|---|---|---|",
+    ]
+    lines += [f"| {k} | {v[0]:.4g} | {v[1]:.4g} | {v[2]:.4g} |" for k, v in g.items()]
+    cx, cp = study.tuning["crossover_pso"], study.tuning["pso"]
+    lines += [
+        "", f"Tuning cost (closed-loop MSE, mm²): crossover PSO {cx.fun:.4g} in {cx.nfev} "
+        f"evaluations, classical PSO {cp.fun:.4g} in {cp.nfev}; hand-tuned "
+        f"{sc['hybrid_hand']['mse']:.4g}.", "",
+        "## Discussion", "",
+        "- **Plant.** The paper simulates an MSMA actuator whose model it does not give; here "
+        "the default `MSMAActuator` is a Krasnosel'skii-Pokrovskii model with an onset "
+        "field, saturation, an asymmetric loop, coil lag, 400 Hz mechanics and 1 µm sensor "
+        "noise. A classical PI inverse cannot represent the onset dead zone and the "
+        "saturation, so the open-loop error rate here "
+        f"({sc['open_loop']['error_rate_percent']:.2f} %) is well above the paper's 0.67 %: "
+        "this is model mismatch the paper's simulation did not face (no inverse crime here: "
+        "the inverse is identified from the plant's input/output data only).",
+        "- **Where the error is.** The open-loop error is largest where the fitted inverse "
+        "misses the plant's loop shape (steps in the compensated output where many KP "
+        "hysterons switch together, and the branch ends); feedback removes most of it, and "
+        "the MSE drops far more than the maximum error, which is set by short transients.",
+        "- **Feedback.** The hybrid controller cuts the MSE from "
+        f"{sc['open_loop']['mse']:.3g} to {sc['hybrid']['mse']:.3g} mm² without interference "
+        f"and from {sc['open_loop_disturbed']['mse']:.3g} to {sc['hybrid_disturbed']['mse']:.3g} "
+        "mm² with it, the paper's qualitative finding.",
+        "- **Gains and units.** The paper's gains (hand-tuned 0.01 / 0.001 / 0.02, PSO 0.0161 / "
+        "0.00004 / 0.0242) come without units or sample time; with u in T, y in mm and "
+        "Ts = 1e-4 s they are far too small in P and I and, through Kd/Ts, far too large in D. "
+        "The hand-tuned gains here are our own, and the swarms start around them.",
+        "- **Interference.** The paper's \"random data set with a maximum amplitude of "
+        "0.02 mm\" is modelled as random knots every "
+        f"{study.config['interference']['hold_time']:g} s, interpolated linearly, added to "
+        "the output; white per-sample noise could not be rejected by any feedback.",
+        "", "## Figures", "",
+    ]
+    lines += [f"### {stem}\n\n![{stem}]({stem}.png)\n" for stem in figures]
+    lines += ["## Timings", "", "| stage | s |", "|---|---|"]
+    lines += [f"| {k} | {v:.2f} |" for k, v in study.timings.items()]
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(study: Study, out: str | Path, progress=None) -> Path:
+    """Write everything into ``out`` as one atomic folder replacement."""
+    say = progress or (lambda stage: None)
+    say("writing figures and report")
+    res = results_dict(study)
+    figures = all_figures(study)
+    with atomic_directory(out) as tmp:
+        for stem, fig in figures.items():
+            for ext in ("png", "svg"):
+                buf = io.BytesIO()
+                fig.savefig(buf, format=ext, dpi=120)
+                (tmp / f"{stem}.{ext}").write_bytes(buf.getvalue())
+        (tmp / "results.json").write_text(json.dumps(res, indent=2) + "\n", encoding="utf-8")
+        (tmp / "report.md").write_text(report_markdown(study, res, list(figures)),
+                                       encoding="utf-8")
+    return Path(out)
