@@ -7,16 +7,32 @@ Zhou et al., "Hybrid Control Method of MSMA Actuator Based on Inverse Prandtl-Is
 J. Electr. Eng. Technol. 11(5), 2016.
 """
 
+from . import metrics, signals
 from ._version import __version__
+from .control import PID, HybridController, InverseFeedforward
+from .datasets import Dataset, load_csv, load_npz
 from .errors import (ConfigError, DataFileError, HystcompError, InversionError, NotFittedError,
                      ShapeError, ValidationError)
+from .identification import RWLS, FitResult, fit_inverse_pi, fit_pi, threshold_grid
+from .model_io import load_model, save_model
 from .models import PIModel, StopPIModel
 from .operators import PlayOperator, PlayOperatorBank, StopOperator, StopOperatorBank, StopState
+from .plants import (BoucWenPlant, CompiledPlant, HammersteinPlant, KPPlant, LinearDynamics,
+                     MSMAActuator, PIPlant, Plant, PreisachPlant)
+from .simulate import BatchSimulationResult, SimulationResult, simulate, simulate_gains
+from .tuning import TuningResult, crossover_pso, evaluate_gains, pso
 
 __all__ = [
-    "__version__",
+    "__version__", "metrics", "signals",
     "HystcompError", "ValidationError", "ShapeError", "InversionError", "NotFittedError",
     "DataFileError", "ConfigError",
     "PlayOperator", "PlayOperatorBank", "StopOperator", "StopOperatorBank", "StopState",
     "PIModel", "StopPIModel",
+    "RWLS", "FitResult", "fit_pi", "fit_inverse_pi", "threshold_grid",
+    "Dataset", "load_csv", "load_npz", "save_model", "load_model",
+    "Plant", "CompiledPlant", "MSMAActuator", "KPPlant", "PreisachPlant", "PIPlant",
+    "BoucWenPlant", "HammersteinPlant", "LinearDynamics",
+    "InverseFeedforward", "PID", "HybridController",
+    "simulate", "simulate_gains", "SimulationResult", "BatchSimulationResult",
+    "crossover_pso", "pso", "evaluate_gains", "TuningResult",
 ]
