@@ -29,6 +29,8 @@ result is flagged ``diverged`` and its metrics are ``inf``.
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -337,8 +339,9 @@ def simulate_gains(plant, controller: PID | HybridController, reference, gains,
     Each particle is exactly ``simulate(plant, controller.with_gains(*gains[j]), reference,
     disturbance, ...)`` (bitwise the same u and y), with the plant's measurement noise drawn
     once and shared by all particles (common random numbers). Particles share no writable
-    state, so a diverging one (flagged, ``mse = inf``) cannot affect the others. Runs in
-    parallel over particles (numba ``prange``).
+    state, so a diverging one (flagged, ``mse = inf``) cannot affect the others. Compiled runs
+    split the particles into ``min(m, os.cpu_count())`` contiguous chunks, each one compiled
+    call in its own thread (the kernels release the GIL).
 
     Parameters
     ----------
@@ -378,17 +381,21 @@ def simulate_gains(plant, controller: PID | HybridController, reference, gains,
         kern = plant.kernel()
         states = np.repeat(kern.initial_state[None, :], m, axis=0)
         noise = plant.measurement_noise(n)
+        common = (kern.step, kern.params)
+        loop_in = (r, ff, d_in, d_out, noise, y0)
         if return_signals:
             u = np.full((m, n), np.nan)
             y = np.full((m, n), np.nan)
-            _kc.batch_signals_run(kern.step, kern.params, states, r, ff, d_in, d_out, noise, y0,
-                                  params, pid_states, bound, u, y, n_done)
+            _in_threads(m, lambda a, b: _kc.batch_signals_run(
+                *common, states[a:b], *loop_in, params[a:b], pid_states[a:b], bound, u[a:b],
+                y[a:b], n_done[a:b]))
             mse = np.array([_kc.mean_squared_error_run(r, y[j], k0) if n_done[j] == n
                             else np.inf for j in range(m)])
         else:
             mse = np.empty(m)
-            _kc.batch_mse_run(kern.step, kern.params, states, r, ff, d_in, d_out, noise, y0,
-                              params, pid_states, bound, k0, mse, n_done)
+            _in_threads(m, lambda a, b: _kc.batch_mse_run(
+                *common, states[a:b], *loop_in, params[a:b], pid_states[a:b], bound, k0,
+                mse[a:b], n_done[a:b]))
     else:
         runs = [simulate(plant, _with_gains(controller, row), r, disturbance, sample_time=ts,
                          initial_measurement=y0, start=k0, divergence_bound=bound)
@@ -401,6 +408,18 @@ def simulate_gains(plant, controller: PID | HybridController, reference, gains,
             y = np.array([run.y for run in runs])
     return BatchSimulationResult(gains=g, mse=mse, diverged=n_done < n, n_completed=n_done,
                                  u=u, y=y)
+
+
+def _in_threads(m: int, run_chunk) -> None:
+    """``run_chunk(a, b)`` over contiguous chunks of ``range(m)``, one thread per chunk."""
+    n_chunks = max(1, min(m, os.cpu_count() or 1))
+    edges = np.linspace(0, m, n_chunks + 1).round().astype(int)
+    if n_chunks == 1:
+        run_chunk(0, m)
+        return
+    with ThreadPoolExecutor(n_chunks) as pool:
+        for f in [pool.submit(run_chunk, int(a), int(b)) for a, b in zip(edges, edges[1:])]:
+            f.result()
 
 
 def _with_gains(controller: PID | HybridController, row: np.ndarray):

@@ -108,13 +108,15 @@ def _diverged(u, y, bound):
 
 # Kernels that take the plant's step *function* as an argument cannot be found in numba's cache
 # (it would recompile and write a new cache file on every run), so they are compiled per process.
-@nb.njit(cache=False)
+# They release the GIL: simulate_gains runs chunks of particles in threads. (numba's prange
+# cannot take the nested parameter tuples of composite plants such as MSMAActuator.)
+@nb.njit(cache=False, nogil=True)
 def closed_loop_run(plant_step, plant_params, plant_state, r, ff, d_in, d_out, noise, y_init,
                     has_pid, p, s, bound, u_out, y_out):
     """The loop of :func:`hystcomp.simulate.simulate`; returns the number of samples completed.
 
     At sample k: u(k) = sat(ff(k) + PID(r(k) - y_meas)) (or ff(k) without PID), then
-    y(k) = plant(u(k) + d_in(k)) + d_out(k) + noise(k), and y_meas <- y(k). Stops at the first
+    y(k) = (plant(u(k) + d_in(k)) + noise(k)) + d_out(k), and y_meas <- y(k). Stops at the first
     non-finite u, y or |y| > bound and returns that sample's index (u_out, y_out hold it).
     """
     ym = y_init
@@ -123,7 +125,8 @@ def closed_loop_run(plant_step, plant_params, plant_state, r, ff, d_in, d_out, n
             u = pid_step(r[k] - ym, ff[k], p, s)
         else:
             u = ff[k]
-        y = plant_step(u + d_in[k], plant_params, plant_state) + d_out[k] + noise[k]
+        # (plant + noise) + d_out: the order of plant.step(u) + d_out in the Python loop
+        y = plant_step(u + d_in[k], plant_params, plant_state) + noise[k] + d_out[k]
         u_out[k] = u
         y_out[k] = y
         if _diverged(u, y, bound):
@@ -142,7 +145,7 @@ def mean_squared_error_run(r, y, start):
     return acc / (r.size - start)
 
 
-@nb.njit(cache=False, parallel=True)
+@nb.njit(cache=False, nogil=True)
 def batch_mse_run(plant_step, plant_params, states, r, ff, d_in, d_out, noise, y_init, params,
                   pid_states, bound, start, mse, n_done):
     """Per particle j: the closed loop with PID parameters ``params[j]``; MSE over k >= start.
@@ -152,7 +155,7 @@ def batch_mse_run(plant_step, plant_params, states, r, ff, d_in, d_out, noise, y
     sample where it stopped in ``n_done``; particles share nothing writable.
     """
     n = r.size
-    for j in nb.prange(params.shape[0]):
+    for j in range(params.shape[0]):
         u = np.empty(n)
         y = np.empty(n)
         done = closed_loop_run(plant_step, plant_params, states[j], r, ff, d_in, d_out, noise,
@@ -161,11 +164,11 @@ def batch_mse_run(plant_step, plant_params, states, r, ff, d_in, d_out, noise, y
         mse[j] = mean_squared_error_run(r, y, start) if done == n else np.inf
 
 
-@nb.njit(cache=False, parallel=True)
+@nb.njit(cache=False, nogil=True)
 def batch_signals_run(plant_step, plant_params, states, r, ff, d_in, d_out, noise, y_init,
                       params, pid_states, bound, u_out, y_out, n_done):
     """Like :func:`batch_mse_run` but records every particle's u and y (rows of u_out, y_out)."""
-    for j in nb.prange(params.shape[0]):
+    for j in range(params.shape[0]):
         n_done[j] = closed_loop_run(plant_step, plant_params, states[j], r, ff, d_in, d_out,
                                     noise, y_init, True, params[j], pid_states[j], bound,
                                     u_out[j], y_out[j])
