@@ -1,17 +1,18 @@
-"""``hystcomp simulate``: argument errors (exit 2, one line) and, with stand-ins for the MSMA
-plant and the model loader (not merged yet), the whole path."""
+"""``hystcomp simulate``: argument errors (exit 2, one line) and the whole path end to end:
+an inverse identified on an MSMA experiment, or a forward PI model file as the plant."""
 
 from __future__ import annotations
 
-import sys
-import types
+import re
 
 import numpy as np
 import pytest
 
-import hystcomp.plants
-from ._plants_for_tests import StaticPIPlant
+from ._plants_for_tests import demo_model
 from hystcomp.cli.main import main
+from hystcomp.experiments import identification_excitation, identify_inverse, record
+from hystcomp.model_io import save_model
+from hystcomp.plants import MSMAActuator
 
 
 @pytest.fixture
@@ -56,26 +57,71 @@ def test_bad_reference_file(model_file, tmp_path, capsys):
     assert "reference file" in _err_line(capsys)
 
 
-def test_whole_run_with_stand_ins(model_file, tmp_path, monkeypatch, capsys):
-    plant = StaticPIPlant(input_range=(0.0, 2.0))
-    monkeypatch.setattr(hystcomp.plants, "MSMAActuator", lambda: plant, raising=False)
-    fake_io = types.ModuleType("hystcomp.model_io")
-    fake_io.load_model = lambda path: plant.model.inverse().to_stop()
-    monkeypatch.setitem(sys.modules, "hystcomp.model_io", fake_io)
-    ref = tmp_path / "ref.csv"
-    t = np.arange(500) * 1e-3
-    np.savetxt(ref, np.column_stack([t, 0.4 * (1 - np.cos(2 * np.pi * 2 * t))]), delimiter=",",
-               header="t,yd", comments="")
-    out = tmp_path / "out"
-    for ctrl in ("open-loop", "hybrid"):
-        code = main(["simulate", "--controller", ctrl, "--model", str(model_file), "--reference",
-                     str(ref), "--disturbance", "0.02", "--kp", "0.3", "--ki", "50", "--kd", "0",
-                     "--out", str(out)])
-        assert code == 0
-        text = capsys.readouterr().out
-        assert "error_rate_percent" in text and "mse" in text
+def test_file_that_is_not_a_model_is_refused(model_file, tmp_path, capsys):
+    assert main(["simulate", "--model", str(model_file), "--duration", "0.01",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "not a hystcomp model file" in _err_line(capsys)
+
+
+def _metrics(text: str) -> dict[str, float]:
+    found = dict(re.findall(r"^\s+(\w+)\s+(\S+)", text, flags=re.M))
+    return {k: float(v) for k, v in found.items()}
+
+
+def _check_outputs(out, n):
     for name in ("signals.csv", "tracking.png", "loop.png", "error.png"):
         assert (out / name).stat().st_size > 0
-    data = np.genfromtxt(out / "signals.csv", delimiter=",", names=True)
-    np.testing.assert_allclose(data["e"], data["reference"] - data["y"], atol=1e-15)
     assert not list(out.glob(".*tmp"))
+    data = np.genfromtxt(out / "signals.csv", delimiter=",", names=True)
+    assert data.size == n
+    np.testing.assert_array_equal(data["e"], data["reference"] - data["y"])
+    return data
+
+
+@pytest.fixture(scope="module")
+def msma_inverse_file(tmp_path_factory):
+    plant = MSMAActuator(seed=1)
+    data = record(plant, identification_excitation(plant.input_range, 1e-4))
+    inv = identify_inverse(data, n_operators=150, solver="seminormal").model
+    return save_model(inv, tmp_path_factory.mktemp("model") / "inverse.json")
+
+
+def test_msma_end_to_end_with_identified_inverse(msma_inverse_file, tmp_path, capsys):
+    metrics = {}
+    for ctrl in ("open-loop", "hybrid"):
+        out = tmp_path / ctrl
+        code = main(["simulate", "--plant", "msma", "--controller", ctrl, "--model",
+                     str(msma_inverse_file), "--duration", "0.5", "--disturbance", "0.02",
+                     "--out", str(out)])
+        text = capsys.readouterr().out
+        assert code == 0, text
+        metrics[ctrl] = _metrics(text)
+        assert set(metrics[ctrl]) == {"error_rate_percent", "mse", "rmse", "mae",
+                                      "max_abs_error", "nrmse_percent"}
+        data = _check_outputs(out, 5000)
+        # the default sine: one-sided on [0.05, 0.95] mm at 1 Hz, 1e-4 s steps
+        assert data["reference"].min() == pytest.approx(0.05)
+        assert data["reference"][-1] == pytest.approx(0.95, abs=1e-6)
+        assert np.mean((data["e"]) ** 2) == pytest.approx(metrics[ctrl]["mse"], rel=1e-5)
+        assert 0.0 <= data["u"].min() and data["u"].max() <= 0.7
+    assert metrics["hybrid"]["mse"] < metrics["open-loop"]["mse"]
+
+
+def test_pi_plant_from_forward_model_file_tracks_at_round_off(tmp_path, capsys):
+    path = save_model(demo_model(), tmp_path / "forward.json")
+    out = tmp_path / "o"
+    assert main(["simulate", "--plant", "pi", "--controller", "open-loop", "--model", str(path),
+                 "--amplitude", "0.8", "--duration", "0.05", "--out", str(out)]) == 0
+    assert _metrics(capsys.readouterr().out)["max_abs_error"] < 1e-12
+    _check_outputs(out, 500)
+
+
+def test_model_of_the_wrong_kind_or_units_is_refused(msma_inverse_file, tmp_path, capsys):
+    assert main(["simulate", "--plant", "pi", "--model", str(msma_inverse_file),
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "forward PIModel" in _err_line(capsys)
+    # a forward model in T -> mm inverted gives mm -> T: fine; one in mm -> T is refused
+    bad = save_model(demo_model().inverse(), tmp_path / "backwards.json")
+    assert main(["simulate", "--plant", "msma", "--model", str(bad),
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "must map mm to T" in _err_line(capsys)

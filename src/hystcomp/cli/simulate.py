@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-_PLANTS = ("msma",)
+_PLANTS = ("msma", "pi")
 _CONTROLLERS = ("open-loop", "hybrid")
 
 
@@ -32,19 +32,26 @@ def _read_two_columns(path: Path, what: str) -> tuple[np.ndarray, np.ndarray]:
     return data[:, 0].copy(), data[:, 1].copy()
 
 
-def _reference(spec: str, amplitude: float, frequency: float, duration: float,
-               sample_time: float) -> tuple[np.ndarray, np.ndarray]:
+def _reference(spec: str, amplitude: float, minimum: float, frequency: float, duration: float,
+               sample_time: float | None) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(t, yd, Ts)``: the one-sided sine on ``[minimum, minimum + amplitude]`` or a CSV."""
     if spec == "sine":
-        t = np.arange(int(round(duration / sample_time)) + 1) * sample_time
-        return t, 0.5 * amplitude * (1.0 - np.cos(2.0 * np.pi * frequency * t))
+        from ..signals import one_sided_sinusoid
+
+        ts = 1e-4 if sample_time is None else sample_time
+        half = 0.5 * amplitude
+        t, yd = one_sided_sinusoid(half, frequency, ts, duration, offset=minimum + half)
+        return t, yd, ts
     path = Path(spec)
     if not path.is_file():
         raise click.BadParameter(f"must be 'sine' or an existing CSV file; got {spec!r}",
                                  param_hint="--reference")
-    return _read_two_columns(path, "reference")
+    t, yd = _read_two_columns(path, "reference")
+    return t, yd, float(t[1] - t[0]) if sample_time is None else sample_time
 
 
-def _disturbance(spec: str | None, t: np.ndarray, seed: int) -> np.ndarray | None:
+def _disturbance(spec: str | None, t: np.ndarray, ts: float, seed: int) -> np.ndarray | None:
+    """An amplitude gives the paper's random interference (:func:`random_interference`)."""
     if spec is None:
         return None
     try:
@@ -62,16 +69,39 @@ def _disturbance(spec: str | None, t: np.ndarray, seed: int) -> np.ndarray | Non
     if not (np.isfinite(amplitude) and amplitude >= 0):
         raise click.BadParameter(f"amplitude must be finite and >= 0; got {spec!r}",
                                  param_hint="--disturbance")
-    return np.random.default_rng(seed).uniform(-amplitude, amplitude, t.size)
+    from ..signals import random_interference
+
+    return random_interference(amplitude, ts, t.size * ts, seed=seed).values
 
 
-def _plant(name: str):
-    try:
-        from ..plants import MSMAActuator
-    except ImportError:
-        raise click.ClickException("plant 'msma' is not available in this build "
-                                   "(hystcomp.plants.MSMAActuator is missing)") from None
-    return MSMAActuator()
+def _plant_and_inverse(name: str, model, sample_time: float, seed: int):
+    """The plant and the inverse model (desired output -> input) for the feedforward.
+
+    ``msma``: ``MSMAActuator(sample_time=Ts)``; a ``StopPIModel`` in the file is an inverse
+    identified from data (``hystcomp identify --model inverse-pi``) and is used as it is; a
+    forward ``PIModel`` (``--model pi``) is inverted analytically. ``pi``: the file must hold a
+    forward ``PIModel``; it *is* the plant and its analytical inverse the feedforward. Model
+    units, when recorded, must match the plant: the inverse maps its output unit to its input
+    unit.
+    """
+    from ..errors import ConfigError
+    from ..models import PIModel
+    from ..plants import MSMAActuator, PIPlant
+
+    if name == "pi":
+        if not isinstance(model, PIModel):
+            raise ConfigError(f"--plant pi needs a forward PIModel file (hystcomp identify "
+                              f"--model pi); got a {type(model).__name__}")
+        plant = PIPlant(model, seed=seed)
+    else:
+        plant = MSMAActuator(sample_time=sample_time, seed=seed)
+    inverse = model.inverse() if isinstance(model, PIModel) else model
+    wanted = (plant.output_unit, plant.input_unit)
+    got = (inverse.input_unit, inverse.output_unit)
+    if any(g and g != w for g, w in zip(got, wanted)):
+        raise ConfigError(f"--model: the inverse must map {wanted[0]} to {wanted[1]} for plant "
+                          f"{name!r}; the model file gives {got[0] or '?'} to {got[1] or '?'}")
+    return plant, inverse
 
 
 def _save_png(fig, path: Path) -> None:
@@ -90,51 +120,53 @@ def _save_png(fig, path: Path) -> None:
               help="open-loop: u = PI^-1[yd]; hybrid: u = sat(PI^-1[yd] + PID).")
 @click.option("--model", "model_path", required=True,
               type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              help="Inverse model file (maps displacement to actuator input).")
+              help="Model JSON (hystcomp identify / save_model): an inverse PI model "
+                   "(stop form) is used as the feedforward; a forward PI model is inverted "
+                   "analytically (and is the plant itself with --plant pi).")
 @click.option("--reference", "reference_spec", default="sine", show_default=True,
               help="'sine' (one-sided, see --amplitude etc.) or a CSV file with columns t, yd.")
-@click.option("--amplitude", default=1.0, show_default=True, type=click.FloatRange(min=0),
+@click.option("--amplitude", default=0.9, show_default=True, type=click.FloatRange(min=0),
               help="Peak-to-peak amplitude of the 'sine' reference (output unit).")
+@click.option("--minimum", default=0.05, show_default=True, type=float,
+              help="Lowest value of the 'sine' reference, where it starts (output unit).")
 @click.option("--frequency", default=1.0, show_default=True,
               type=click.FloatRange(min=0, min_open=True), help="'sine' frequency [Hz].")
-@click.option("--duration", default=3.0, show_default=True,
+@click.option("--duration", default=1.0, show_default=True,
               type=click.FloatRange(min=0, min_open=True), help="'sine' duration [s].")
-@click.option("--sample-time", default=1e-3, show_default=True,
-              type=click.FloatRange(min=0, min_open=True),
-              help="Sample time [s] of the 'sine' reference and of the PID.")
+@click.option("--sample-time", default=None, type=click.FloatRange(min=0, min_open=True),
+              help="Sample time [s] of the loop (plant, PID, 'sine') [default: 1e-4, or the "
+                   "time step of a reference CSV].")
 @click.option("--disturbance", "disturbance_spec", default=None,
-              help="Output interference: an amplitude A (uniform random in [-A, A]) or a CSV "
-                   "file with columns t, d.")
+              help="Output interference: an amplitude A (the paper's bounded random "
+                   "interference, |d| <= A, 10 ms knots) or a CSV file with columns t, d.")
 @click.option("--seed", default=0, show_default=True, type=int,
-              help="Seed of the random interference.")
-@click.option("--kp", default=0.0161, show_default=True, type=float, help="PID Kp.")
-@click.option("--ki", default=0.00004, show_default=True, type=float, help="PID Ki.")
-@click.option("--kd", default=0.0242, show_default=True, type=float, help="PID Kd.")
+              help="Seed of the interference; seed + 1 seeds the sensor noise.")
+@click.option("--kp", default=0.3, show_default=True, type=float, help="PID Kp [input/output].")
+@click.option("--ki", default=200.0, show_default=True, type=float, help="PID Ki [1/s].")
+@click.option("--kd", default=0.0, show_default=True, type=float, help="PID Kd [s].")
 @click.option("--skip", default=0, show_default=True, type=click.IntRange(min=0),
               help="Samples skipped at the start of the metrics window.")
 @click.option("--out", "out_dir", required=True,
               type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
-def simulate(plant_name, controller_name, model_path, reference_spec, amplitude, frequency,
-             duration, sample_time, disturbance_spec, seed, kp, ki, kd, skip, out_dir) -> None:
+def simulate(plant_name, controller_name, model_path, reference_spec, amplitude, minimum,
+             frequency, duration, sample_time, disturbance_spec, seed, kp, ki, kd, skip,
+             out_dir) -> None:
     """Simulate open-loop or hybrid control; print the metrics, write 3 PNGs and signals.csv."""
-    from types import SimpleNamespace
-
     from .._atomic import atomic_write
     from ..control import PID, HybridController, InverseFeedforward
     from ..simulate import simulate as run
 
-    t, yd = _reference(reference_spec, amplitude, frequency, duration, sample_time)
-    d = _disturbance(disturbance_spec, t, seed)
-    plant = _plant(plant_name)
     from ..model_io import load_model
 
-    inverse = load_model(model_path)
+    t, yd, ts = _reference(reference_spec, amplitude, minimum, frequency, duration, sample_time)
+    d = _disturbance(disturbance_spec, t, ts, seed)
+    plant, inverse = _plant_and_inverse(plant_name, load_model(model_path), ts, seed + 1)
     if controller_name == "open-loop":
         controller = InverseFeedforward(inverse)
     else:
         lo, hi = plant.input_range
-        controller = HybridController(inverse, PID(kp, ki, kd, sample_time), u_min=lo, u_max=hi)
-    result = run(plant, controller, SimpleNamespace(t=t, values=yd), d, start=skip)
+        controller = HybridController(inverse, PID(kp, ki, kd, ts), u_min=lo, u_max=hi)
+    result = run(plant, controller, yd, d, sample_time=ts, start=skip)
     unit = result.output_unit
     click.echo(f"{controller_name} control of {plant_name}, {t.size} samples"
                + (" (DIVERGED)" if result.diverged else ""))
