@@ -1,128 +1,110 @@
-"""Benchmark of the control layer.
+"""Benchmark of the control layer on the default MSMA actuator with an identified inverse.
 
-1. µs per streaming ``HybridController.step`` from Python with a 2000-stop-operator inverse
-   (baseline: the same step written with numpy per sample).
+Setup: ``MSMAActuator(seed=1)``, an identification experiment recorded from its I/O
+(:func:`hystcomp.experiments.identification_excitation`) and the paper's 2000-stop-operator
+inverse fitted to it (:func:`hystcomp.experiments.identify_inverse`). Hybrid controller
+``sat(PI^-1[yd] + PID(0.3, 200, 0))`` on ``[0, 0.7]`` T, Ts = 1e-4 s.
+
+1. µs per streaming ``HybridController.step`` from Python (target <= 10 µs, i.e. a 100 kHz loop),
+   against the same step written with numpy per sample.
 2. Particle-samples per second of the batched closed loop ``simulate_gains`` against the plant's
-   own batch ``simulate`` (the cost floor per sample) and against a per-particle Python loop over
-   ``controller.step`` / ``plant.step``, all measured in this run.
+   own batch ``simulate`` (the cost floor per sample; target: within 1.5x) and against a
+   per-particle Python loop over ``controller.step`` / ``plant.step`` (target: >= 50x), all
+   measured in this run.
 
-Plant: ``hystcomp.plants.MSMAActuator()`` when available, else the static PI stand-in of
-``tests/_plants_for_tests.py`` (200 play operators).
 Run: ``PYTHONPATH=src python benchmarks/control.py``.
 """
 
 from __future__ import annotations
 
-import os
-import platform
-import statistics
-import sys
 import time
-from pathlib import Path
 
-import numba
 import numpy as np
 
+from _common import machine, median_time
 from hystcomp.control import PID, HybridController
-from hystcomp.models import StopPIModel
+from hystcomp.experiments import identification_excitation, identify_inverse, record
+from hystcomp.plants import MSMAActuator
+from hystcomp.signals import one_sided_sinusoid
 from hystcomp.simulate import simulate_gains
 
 REPEATS = 5
+TS = 1e-4
 
 
-def _median_time(fn, repeats: int = REPEATS) -> float:
-    fn()  # warm-up (compilation)
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+def _setup():
+    plant = MSMAActuator(seed=1)
+    t0 = time.perf_counter()
+    data = record(plant, identification_excitation(plant.input_range, TS))
+    inverse = identify_inverse(data, n_operators=2000, solver="seminormal").model
+    print(f"identified inverse: {inverse.n_operators} stop operators from {len(data)} samples "
+          f"in {time.perf_counter() - t0:.2f} s")
+    hybrid = HybridController(inverse, PID(0.3, 200.0, 0.0, TS), u_min=0.0, u_max=0.7)
+    return plant, inverse, hybrid
 
 
-def _plant():
-    try:
-        from hystcomp.plants import MSMAActuator
-        return MSMAActuator(), "MSMAActuator()"
-    except ImportError:
-        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-        from _plants_for_tests import StaticPIPlant, demo_model
-        return (StaticPIPlant(demo_model(200), input_range=(0.0, 2.0)),
-                "static PI stand-in, 200 play operators")
-
-
-def bench_streaming(n_ops: int = 2000, n_steps: int = 20000) -> None:
-    r = np.linspace(0.0, 1.0, n_ops, endpoint=False)
-    model = StopPIModel(1.2, r, np.full(n_ops, 0.5 / n_ops))
-    hyb = HybridController(model, PID(0.0161, 0.00004, 0.0242, 1e-4), u_min=0.0, u_max=2.0)
-    t = np.arange(n_steps) * 1e-4
-    ref = [float(v) for v in 0.5 * (1 - np.cos(2 * np.pi * 5 * t))]
+def bench_streaming(plant, inverse, hybrid, n_steps: int = 20000) -> None:
+    ref = [float(v) for v in one_sided_sinusoid(0.45, 1.0, TS, n_steps * TS, offset=0.5).values]
+    # the measured outputs of a real run, so the step sees realistic inputs
+    plant.reset()
+    meas = plant.simulate(hybrid.feedforward.signal(ref)).tolist()
+    pairs = list(zip(ref, meas))
 
     def stream():
-        hyb.reset()
-        y = 0.0
-        for rk in ref:
-            y = 0.9 * hyb.step(rk, y)
+        hybrid.reset()
+        for rk, yk in pairs:
+            hybrid.step(rk, yk)
 
-    thr, w, a, c = model.thresholds, model.weights, model.linear_weight, model.offset
+    thr, w = inverse.thresholds, inverse.weights
+    a, c = inverse.linear_weight, inverse.offset
+    kp, ki_ts = 0.3, 200.0 * TS
 
     def numpy_stream():
-        e = np.zeros(n_ops)
-        x_prev, integ, e_prev, y = 0.0, 0.0, 0.0, 0.0
-        for rk in ref[: n_steps // 10]:
-            e = np.clip(rk - x_prev + e, -thr, thr)
+        s = np.zeros(thr.size)
+        x_prev, integ = 0.0, 0.0
+        for rk, yk in pairs[: n_steps // 10]:
+            s = np.clip(s + (rk - x_prev), -thr, thr)
             x_prev = rk
-            ff = a * rk + float(w @ e) + c
-            err = rk - y
-            integ += 0.00004 * 1e-4 * err
-            u = min(2.0, max(0.0, ff + 0.0161 * err + integ + 0.0242 / 1e-4 * (err - e_prev)))
-            e_prev = err
-            y = 0.9 * u
+            ff = a * rk + float(w @ s) + c
+            err = rk - yk
+            integ += ki_ts * err
+            _ = min(0.7, max(0.0, ff + kp * err + integ))
 
-    t_fast = _median_time(stream) / n_steps * 1e6
-    t_np = _median_time(numpy_stream) / (n_steps // 10) * 1e6
-    print(f"streaming HybridController.step, {n_ops} stop operators, {n_steps} steps:")
-    print(f"  {t_fast:8.2f} µs/step   (target <= 10 µs)")
+    t_fast = median_time(stream, REPEATS) / n_steps * 1e6
+    t_np = median_time(numpy_stream, REPEATS) / (n_steps // 10) * 1e6
+    print(f"streaming HybridController.step, {inverse.n_operators} stop operators, "
+          f"{n_steps} steps:")
+    print(f"  {t_fast:8.2f} µs/step   (target <= 10 µs -> max loop rate {1e3 / t_fast:.0f} kHz)")
     print(f"  {t_np:8.2f} µs/step   numpy per-step baseline  -> {t_np / t_fast:.1f}x faster")
 
 
-def bench_batch(m: int = 32, n: int = 5000, m_python: int = 2) -> None:
-    plant, label = _plant()
-    ts = 1e-4
-    t = np.arange(n) * ts
-    lo, hi = plant.input_range
-    ref = 0.5 * (1 - np.cos(2 * np.pi * 5 * t)) * 0.8
-    model = getattr(plant, "model", None)
-    inverse = model.inverse().to_stop() if model is not None else None
-    if inverse is None:  # MSMA: a rough inverse is enough for timing
-        inverse = StopPIModel(1.0, [0.0, 0.1], [0.0, 0.0])
-    hyb = HybridController(inverse, PID(0.0161, 0.00004, 0.0242, ts), u_min=lo, u_max=hi)
+def bench_batch(plant, hybrid, m: int = 32, n: int = 10000, m_python: int = 2) -> None:
+    ref = one_sided_sinusoid(0.45, 1.0, TS, n * TS, offset=0.5).values
     rng = np.random.default_rng(0)
-    gains = rng.uniform([0.0, 0.0, 0.0], [0.5, 50.0, 1e-4], size=(m, 3))
-    u_plant = hyb.feedforward.signal(ref)
+    gains = rng.uniform([0.05, 20.0, 0.0], [0.6, 400.0, 1e-5], size=(m, 3))
+    u_ff = hybrid.feedforward.signal(ref)
 
-    t_batch = _median_time(lambda: simulate_gains(plant, hyb, ref, gains))
-    t_plant = _median_time(lambda: (plant.reset(), plant.simulate(u_plant)))
+    t_batch = median_time(lambda: simulate_gains(plant, hybrid, ref, gains), REPEATS)
+    t_plant = median_time(lambda: (plant.reset(), plant.simulate(u_ff)), REPEATS)
 
     def python_loop():
         for g in gains[:m_python]:
-            c = hyb.with_gains(*g)
+            c = hybrid.with_gains(*g)
             c.reset()
             plant.reset()
             y = ref[0]
             for rk in ref:
                 y = plant.step(c.step(rk, y))
 
-    t_py = _median_time(python_loop, repeats=3)
+    t_py = median_time(python_loop, 3)
     per_batch = t_batch / (m * n)
     per_plant = t_plant / n
     per_py = t_py / (m_python * n)
-    print(f"batched closed loop, plant: {label}; {m} particles x {n} samples "
-          f"(numba threads: {numba.get_num_threads()}):")
+    print(f"batched closed loop on MSMAActuator(): {m} particles x {n} samples:")
     print(f"  simulate_gains        {1 / per_batch:12.4g} particle-samples/s "
           f"({per_batch * 1e9:8.1f} ns each)")
     print(f"  plant.simulate        {1 / per_plant:12.4g} samples/s          "
-          f"({per_plant * 1e9:8.1f} ns each) -> batch/plant cost ratio "
+          f"({per_plant * 1e9:8.1f} ns each) -> batch/plant cost per sample "
           f"{per_batch / per_plant:.2f} (target <= 1.5)")
     print(f"  Python loop of step() {1 / per_py:12.4g} particle-samples/s "
           f"({per_py * 1e9:8.1f} ns each, {m_python} particles) -> batch is "
@@ -130,11 +112,10 @@ def bench_batch(m: int = 32, n: int = 5000, m_python: int = 2) -> None:
 
 
 def main() -> None:
-    print(f"machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} CPUs; Python {platform.python_version()}, numpy {np.__version__}, "
-          f"numba {numba.__version__}; median of {REPEATS} runs")
-    bench_streaming()
-    bench_batch()
+    print(f"machine: {machine()}; median of {REPEATS} runs")
+    plant, inverse, hybrid = _setup()
+    bench_streaming(plant, inverse, hybrid)
+    bench_batch(plant, hybrid)
 
 
 if __name__ == "__main__":
