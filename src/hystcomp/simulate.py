@@ -338,7 +338,9 @@ def simulate_gains(plant, controller: PID | HybridController, reference, gains,
     disturbance, ...)`` (bitwise the same u and y), with the plant's measurement noise drawn
     once and shared by all particles (common random numbers). Particles share no writable
     state, so a diverging one (flagged, ``mse = inf``) cannot affect the others. Runs in
-    parallel over particles (numba ``prange``).
+    parallel over particles (numba ``prange``), except for plants whose kernel parameters are
+    a tuple (chained plants such as :class:`~hystcomp.plants.MSMAActuator`), which numba cannot
+    pass into a parallel loop: those run the same loop serially.
 
     Parameters
     ----------
@@ -378,17 +380,20 @@ def simulate_gains(plant, controller: PID | HybridController, reference, gains,
         kern = plant.kernel()
         states = np.repeat(kern.initial_state[None, :], m, axis=0)
         noise = plant.measurement_noise(n)
+        serial = isinstance(kern.params, tuple)
         if return_signals:
             u = np.full((m, n), np.nan)
             y = np.full((m, n), np.nan)
-            _kc.batch_signals_run(kern.step, kern.params, states, r, ff, d_in, d_out, noise, y0,
-                                  params, pid_states, bound, u, y, n_done)
+            batch = _kc.batch_signals_run_serial if serial else _kc.batch_signals_run
+            batch(kern.step, kern.params, states, r, ff, d_in, d_out, noise, y0, params,
+                  pid_states, bound, u, y, n_done)
             mse = np.array([_kc.mean_squared_error_run(r, y[j], k0) if n_done[j] == n
                             else np.inf for j in range(m)])
         else:
             mse = np.empty(m)
-            _kc.batch_mse_run(kern.step, kern.params, states, r, ff, d_in, d_out, noise, y0,
-                              params, pid_states, bound, k0, mse, n_done)
+            batch = _kc.batch_mse_run_serial if serial else _kc.batch_mse_run
+            batch(kern.step, kern.params, states, r, ff, d_in, d_out, noise, y0, params,
+                  pid_states, bound, k0, mse, n_done)
     else:
         runs = [simulate(plant, _with_gains(controller, row), r, disturbance, sample_time=ts,
                          initial_measurement=y0, start=k0, divergence_bound=bound)

@@ -169,3 +169,10 @@ def batch_signals_run(plant_step, plant_params, states, r, ff, d_in, d_out, nois
         n_done[j] = closed_loop_run(plant_step, plant_params, states[j], r, ff, d_in, d_out,
                                     noise, y_init, True, params[j], pid_states[j], bound,
                                     u_out[j], y_out[j])
+
+
+# numba cannot pass a tuple holding arrays or functions (the parameters of chained plants such
+# as HammersteinPlant / MSMAActuator) into a prange body; those plants run the same loops
+# compiled without ``parallel`` (prange is then range, results are bitwise the same).
+batch_mse_run_serial = nb.njit(cache=False)(batch_mse_run.py_func)
+batch_signals_run_serial = nb.njit(cache=False)(batch_signals_run.py_func)

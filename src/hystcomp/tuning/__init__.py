@@ -7,8 +7,10 @@ Both take an objective vectorised over particles, ``f(positions (m, d)) -> costs
 
 from ._swarm import evaluate_gains
 from .crossover_pso import crossover_pso
+from .objective import closed_loop_objective
 from .plotting import plot_convergence
 from .pso import pso
 from .result import TuningResult
 
-__all__ = ["crossover_pso", "pso", "evaluate_gains", "TuningResult", "plot_convergence"]
+__all__ = ["crossover_pso", "pso", "evaluate_gains", "TuningResult", "plot_convergence",
+           "closed_loop_objective"]

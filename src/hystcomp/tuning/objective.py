@@ -1,0 +1,75 @@
+"""The PID-tuning objective: gains -> closed-loop tracking MSE, vectorised over particles."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+__all__ = ["closed_loop_objective"]
+
+
+def closed_loop_objective(plant: Any, controller_template: Any, reference: Any,
+                          disturbance: Any = None, *, start: int = 0,
+                          common_noise: bool = True, **simulate_options: Any) -> Callable[[np.ndarray], np.ndarray]:
+    """The fitness of the paper's PID tuning as an objective vectorised over particles.
+
+    .. math::
+
+        J(K_p, K_i, K_d) = \\frac{1}{N - k_0} \\sum_{k = k_0}^{N - 1}
+                           \\bigl(r(k) - y(k; K_p, K_i, K_d)\\bigr)^2
+
+    the mean squared tracking error of the closed loop over ``k >= start`` (Zhou et al. 2016,
+    section 2.4.2: the particles' fitness is the tracking error of the hybrid control;
+    THEORY.md section 6). ``inf`` for a particle whose loop diverges.
+
+    Parameters
+    ----------
+    plant : Plant
+        A :class:`~hystcomp.plants.CompiledPlant` (e.g. ``MSMAActuator``) runs compiled.
+    controller_template : PID or HybridController
+        Form, limits, anti-windup and feedforward; its gains are replaced by each particle's.
+    reference, disturbance
+        As in :func:`hystcomp.simulate.simulate_gains`.
+    start : int, default 0
+        First sample of the MSE window.
+    common_noise : bool, default True
+        Rewind the plant's noise generator to its state at this call before every evaluation,
+        so that every particle of every iteration sees the same measurement-noise realisation
+        (common random numbers): the cost is then a deterministic function of the gains, and
+        a personal or global best cannot be a lucky noise draw. ``False`` draws fresh noise
+        at each evaluation (shared by the particles of that evaluation).
+    **simulate_options
+        ``sample_time``, ``initial_measurement``, ``divergence_bound`` of ``simulate_gains``.
+
+    Returns
+    -------
+    callable
+        ``f(gains (m, 3)) -> costs (m,)``: one :func:`~hystcomp.simulate.simulate_gains` call
+        per evaluation, so every particle of an iteration runs in one compiled call.
+
+    Examples
+    --------
+    >>> from hystcomp.tuning import closed_loop_objective, crossover_pso  # doctest: +SKIP
+    >>> f = closed_loop_objective(plant, template, reference)              # doctest: +SKIP
+    >>> crossover_pso(f, [0.3, 200.0, 0.0], [(0, 2), (0, 2000), (0, 2e-3)])  # doctest: +SKIP
+    """
+    from ..simulate import simulate_gains
+
+    rng = getattr(plant, "rng", None)
+    rewind = rng.bit_generator.state if common_noise and rng is not None else None
+
+    def objective(gains: np.ndarray) -> np.ndarray:
+        if rewind is not None:
+            rng.bit_generator.state = rewind
+        result = simulate_gains(plant, controller_template, reference, gains, disturbance,
+                                start=start, **simulate_options)
+        costs = np.array(result.mse, dtype=np.float64)
+        costs[result.diverged] = np.inf
+        return costs
+
+    # One validating call up front, so a bad plant/template/reference fails here and not
+    # inside the optimiser.
+    objective(np.zeros((1, 3)))
+    return objective
