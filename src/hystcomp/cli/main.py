@@ -11,6 +11,7 @@ from ..errors import HystcompError
 from .demo import demo
 from .identify import identify
 from .simulate import simulate
+from .tune import tune
 
 
 class _Group(click.Group):
@@ -32,6 +33,7 @@ def cli() -> None:
 cli.add_command(demo)
 cli.add_command(identify)
 cli.add_command(simulate)
+cli.add_command(tune)
 
 
 def main(argv: list[str] | None = None) -> int:

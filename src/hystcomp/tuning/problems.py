@@ -9,9 +9,10 @@ u = sat(PI^-1[yd] + PID, 0, 0.7 T) (Zhou et al. 2016, Fig. 5), a 1 Hz one-sided 
 Hand tuning (the baseline): the paper's gains (0.01, 0.001, 0.02) are in unknown units and, with
 this PID form (Ki Ts sum e, Kd/Ts de) at Ts = 1e-4 s, give ~90 % error rate (Kd/Ts = 200 T/mm
 amplifies the noise), so the baseline is our own hand tuning of a PI on the noise-free-
-interference loop: Kp in {0.1, 0.3, 0.5, 1} T/mm with Ki = 1000 Kp .. 2000 Kp T/(mm s) and Kd in
-{0, 1e-4, 1e-3}; MSE 1.9e-4, 1.2e-4, 7.7e-5, 1.1e-4 mm^2 along the first row, Ki = 2000 Kp at
-Kp = 1 drives it into a limit cycle (1.6e-2 mm^2). We keep the conservative PI Kp = 0.3 T/mm,
+interference loop, MSE in mm^2: (Kp, Ki, Kd) = (0.1, 100, 0) 1.9e-4,
+(0.3, 200, 0) 1.2e-4, (0.5, 500, 0) 7.7e-5, (1, 1000, 0) 1.1e-4, (0.3, 1000, 0) 3.3e-4,
+(1, 2000, 0) 1.6e-2 (limit cycle), (0.3, 200, 1e-3) 4.3e-5, paper's literal gains 2.3e-1.
+We keep the conservative PI Kp = 0.3 T/mm,
 Ki = 200 T/(mm s), Kd = 0 (a hand tuner's choice with margin rather than the edge). Bounds:
 Kp in [0, 2] T/mm, Ki in [0, 2000] T/(mm s), Kd in [0, 2e-3] T s/mm (Kd/Ts <= 20 T/mm).
 """

@@ -1,0 +1,131 @@
+"""The closed-loop tuning objective and ``hystcomp tune`` (argument errors, a tiny real run)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ._plants_for_tests import StaticPIPlant, demo_model
+from hystcomp.cli.main import main
+from hystcomp.control import PID, HybridController
+from hystcomp.model_io import save_model
+from hystcomp.plants import MSMAActuator
+from hystcomp.simulate import simulate
+from hystcomp.tuning import closed_loop_objective, crossover_pso
+from hystcomp.tuning.problems import msma_tuning_problem
+
+TS = 1e-3
+T = np.arange(800) * TS
+REF = 0.3 + 0.25 * np.sin(2 * np.pi * 2 * T)
+GAINS = np.array([[0.4, 60.0, 1e-4], [0.0, 0.0, 0.0], [1.0, 200.0, 0.0], [400.0, 0.0, 0.0]])
+
+
+def _template():
+    return HybridController(demo_model().inverse().to_stop(), PID(0.1, 1.0, 0.0, TS))
+
+
+def _separate_mse(plant, template, gains, disturbance=None, start=0):
+    out = []
+    for row in gains:
+        res = simulate(plant, template.with_gains(*row), REF, disturbance, start=start)
+        out.append(res.metrics["mse"])
+    return np.array(out)
+
+
+def test_objective_equals_separate_simulations_and_diverged_is_inf():
+    plant = StaticPIPlant()
+    d = 0.01 * np.sin(2 * np.pi * 7 * T)
+    f = closed_loop_objective(plant, _template(), REF, d, start=50)
+    costs = f(GAINS)
+    expected = _separate_mse(plant, _template(), GAINS, d, start=50)
+    assert costs.shape == (4,)
+    assert np.isinf(costs[3]) and np.isinf(expected[3])      # kp = 400 on a unit-gain loop
+    np.testing.assert_allclose(costs[:3], expected[:3], rtol=0, atol=1e-12)
+    # the MSE from its definition, for one particle
+    y = simulate(plant, _template().with_gains(*GAINS[0]), REF, d, start=50).y
+    assert costs[0] == pytest.approx(np.mean((REF[50:] - y[50:]) ** 2), rel=1e-12)
+
+
+def test_common_noise_makes_the_objective_a_function_of_the_gains():
+    plant = MSMAActuator(seed=3)           # 1 µm measurement noise
+    inv = msma_tuning_problem(n_operators=60, duration=0.05).inverse_model
+    template = HybridController(inv, PID(0.3, 200.0, 0.0, 1e-4), u_min=0.0, u_max=0.7)
+    ref = 0.5 + 0.3 * np.sin(2 * np.pi * 5 * np.arange(500) * 1e-4)
+    g = np.array([[0.3, 200.0, 0.0], [0.5, 500.0, 1e-4]])
+    fixed = closed_loop_objective(plant, template, ref)
+    a, b = fixed(g), fixed(g[::-1])
+    assert np.array_equal(a, b[::-1])                         # same noise every call
+    fresh = closed_loop_objective(plant, template, ref, common_noise=False)
+    assert not np.array_equal(fresh(g), fresh(g))             # new noise each call
+    # and equal to a separate simulation from the rewound generator
+    plant2 = MSMAActuator(seed=3)
+    closed_loop_objective(plant2, template, ref)(g[:1])
+    plant2.rng = np.random.default_rng(3)
+    assert simulate(plant2, template.with_gains(*g[0]), ref).metrics["mse"] == \
+        pytest.approx(a[0], abs=1e-12)
+
+
+def test_bad_template_fails_when_building_the_objective():
+    with pytest.raises(TypeError, match="simulate_gains"):
+        closed_loop_objective(StaticPIPlant(), object(), REF)
+
+
+def test_optimiser_runs_on_the_objective():
+    f = closed_loop_objective(StaticPIPlant(), _template(), REF)
+    res = crossover_pso(f, [0.1, 1.0, 0.0], [(0, 2), (0, 300), (0, 1e-3)], n_particles=4,
+                        max_iter=3, seed=0)
+    assert res.fun <= f(np.array([[0.1, 1.0, 0.0]]))[0]
+
+
+def _err_line(capsys):
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    return err
+
+
+@pytest.mark.parametrize("extra,match", [
+    (["--plant", "piezo"], "Invalid value for '--plant'"),
+    (["--method", "ga"], "Invalid value for '--method'"),
+    (["--particles", "3"], "must be even for crossover-pso"),
+    (["--particles", "1", "--method", "pso"], "--particles"),
+    (["--iterations", "-1"], "--iterations"),
+    (["--disturbance", "-0.1"], "--disturbance"),
+    (["--model", "missing.json"], "--model"),
+])
+def test_tune_argument_errors_exit_2_with_one_line(extra, match, tmp_path, capsys):
+    assert main(["tune", "--out", str(tmp_path / "o"), *extra]) == 2
+    assert match in _err_line(capsys)
+    assert not (tmp_path / "o").exists()
+
+
+def test_tune_missing_out_exits_2(capsys):
+    assert main(["tune"]) == 2
+    assert "--out" in _err_line(capsys)
+
+
+def test_tune_end_to_end_with_a_model_file(tmp_path, capsys):
+    inv = msma_tuning_problem(n_operators=100, duration=0.05).inverse_model
+    model = save_model(inv, tmp_path / "model.json")
+    out = tmp_path / "run"
+    argv = ["tune", "--model", str(model), "--method", "pso", "--particles", "3",
+            "--iterations", "2", "--duration", "0.05", "--disturbance", "0.02", "--out", str(out)]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "best gains" in text and "identifying" not in text
+    doc = json.loads((out / "tuning.json").read_text())
+    assert doc["method"] == "pso" and doc["samples"] == 500 and doc["nfev"] == 9
+    assert len(doc["best_history"]) == 3
+    assert doc["best_cost"] == min(doc["best_history"]) <= doc["hand_cost"]
+    assert all(lo <= g <= hi for g, (lo, hi) in zip(doc["best_gains"].values(), doc["bounds"]))
+    assert (out / "convergence.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_tune_identifies_a_model_when_none_is_given(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["tune", "--particles", "2", "--iterations", "1", "--duration", "0.02",
+            "--n-operators", "50", "--out", str(out)]
+    assert main(argv) == 0
+    assert "identifying an inverse model (50 stop operators)" in capsys.readouterr().out
+    assert json.loads((out / "tuning.json").read_text())["model"] is None
