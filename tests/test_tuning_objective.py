@@ -62,7 +62,7 @@ def test_common_noise_makes_the_objective_a_function_of_the_gains():
     # and equal to a separate simulation from the rewound generator
     plant2 = MSMAActuator(seed=3)
     closed_loop_objective(plant2, template, ref)(g[:1])
-    plant2.rng = np.random.default_rng(3)
+    plant2.rng.bit_generator.state = fixed.noise_state
     assert simulate(plant2, template.with_gains(*g[0]), ref).metrics["mse"] == \
         pytest.approx(a[0], abs=1e-12)
 

@@ -47,7 +47,9 @@ def closed_loop_objective(plant: Any, controller_template: Any, reference: Any,
     -------
     callable
         ``f(gains (m, 3)) -> costs (m,)``: one :func:`~hystcomp.simulate.simulate_gains` call
-        per evaluation, so every particle of an iteration runs in one compiled call.
+        per evaluation, so every particle of an iteration runs in one compiled call. Its
+        attribute ``noise_state`` is the generator state it rewinds to (None without
+        ``common_noise``), so a separate ``simulate`` can reproduce a cost exactly.
 
     Examples
     --------
@@ -72,4 +74,5 @@ def closed_loop_objective(plant: Any, controller_template: Any, reference: Any,
     # One validating call up front, so a bad plant/template/reference fails here and not
     # inside the optimiser.
     objective(np.zeros((1, 3)))
+    objective.noise_state = rewind
     return objective
