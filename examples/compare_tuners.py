@@ -77,7 +77,7 @@ def main() -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5.5, 4.0))
-    ax.boxplot([cx, cl], labels=["crossover PSO", "classical PSO"])
+    ax.boxplot([cx, cl], tick_labels=["crossover PSO", "classical PSO"])
     ax.axhline(hand, color="C3", linestyle="--", label=f"hand tuned {hand:.3e}")
     ax.set_ylabel("final tracking MSE [mm$^2$]")
     ax.set_title(f"MSMA PID tuning, {args.seeds} seeds")
