@@ -12,6 +12,7 @@ from .demo import demo
 from .identify import identify
 from .reproduce import reproduce
 from .simulate import simulate
+from .tune import tune
 
 
 class _Group(click.Group):
@@ -34,6 +35,7 @@ cli.add_command(demo)
 cli.add_command(identify)
 cli.add_command(reproduce)
 cli.add_command(simulate)
+cli.add_command(tune)
 
 
 def main(argv: list[str] | None = None) -> int:
