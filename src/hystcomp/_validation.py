@@ -78,6 +78,31 @@ def as_vector(value: Any, name: str, owner: str | None = None, *, allow_empty: b
     return np.ascontiguousarray(arr)
 
 
+def as_matrix(value: Any, name: str, owner: str | None, *, columns: int, shape_rule: str,
+              allow_row: bool = False) -> np.ndarray:
+    """Return ``value`` as a finite, C-contiguous float64 array of shape ``(m, columns)``, m >= 1.
+
+    ``shape_rule`` describes the expected shape in the error message; with ``allow_row`` a
+    single 1-D row of ``columns`` values is taken as shape ``(1, columns)``.
+    """
+    where = _where(name, owner)
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"{where} must be numeric; could not convert it ({exc})") from None
+    if allow_row and arr.ndim == 1 and arr.size == columns:
+        arr = arr.reshape(1, columns)
+    if arr.ndim != 2 or arr.shape[1] != columns or arr.shape[0] == 0:
+        raise ShapeError(f"{where} must have shape {shape_rule}; got an array of shape "
+                         f"{arr.shape}")
+    bad = np.argwhere(~np.isfinite(arr))
+    if bad.size:
+        i, j = (int(v) for v in bad[0])
+        raise ValidationError(f"{where} must be finite; got {name}[{i}][{j}] = "
+                              f"{float(arr[i, j])!r}")
+    return np.ascontiguousarray(arr)
+
+
 def as_state_vector(value: Any, n: int, name: str = "state", owner: str | None = None, *,
                     check_finite: bool = True) -> np.ndarray:
     """A private float64 copy of an operator state of length ``n`` (zeros for ``None``).

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from ._kernels import control as _kc
-from ._validation import as_float, as_int, as_signal
+from ._validation import as_float, as_int, as_matrix, as_signal
 from .control import PID, HybridController, InverseFeedforward
 from .errors import ShapeError, ValidationError
 from .metrics import tracking_metrics
@@ -311,22 +311,8 @@ def _python_loop(plant, controller, r, d_in, d_out, y0, bound, u, y) -> int:
 
 # -- batched over gains ---------------------------------------------------------------------
 def _gains(gains, owner: str) -> np.ndarray:
-    try:
-        g = np.array(gains, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValidationError(f"gains of {owner} must be numeric; could not convert ({exc})") \
-            from None
-    if g.ndim == 1 and g.size == 3:
-        g = g.reshape(1, 3)
-    if g.ndim != 2 or g.shape[1] != 3 or g.shape[0] == 0:
-        raise ShapeError(f"gains of {owner} must have shape (m, 3) with m >= 1 ([kp, ki, kd] "
-                         f"rows); got shape {g.shape}")
-    bad = np.argwhere(~np.isfinite(g))
-    if bad.size:
-        i, j = (int(v) for v in bad[0])
-        raise ValidationError(f"gains of {owner} must be finite; got gains[{i}, {j}] = "
-                              f"{float(g[i, j])!r}")
-    return np.ascontiguousarray(g)
+    return as_matrix(gains, "gains", owner, columns=3, allow_row=True,
+                     shape_rule="(m, 3) with m >= 1 ([kp, ki, kd] rows)")
 
 
 def simulate_gains(plant, controller: PID | HybridController, reference, gains,

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_float, as_int, as_vector
+from .._validation import as_float, as_int, as_matrix, as_vector
 from ..errors import ShapeError, ValidationError
 from .result import TuningResult
 
@@ -70,19 +70,8 @@ class _Swarm:
 
 def check_bounds(bounds: Any, owner: str) -> tuple[np.ndarray, np.ndarray]:
     """Return ``(low, high)`` from ``bounds`` given as ``d`` pairs ``(low_j, high_j)``."""
-    try:
-        b = np.array(bounds, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValidationError(f"bounds of {owner} must be numeric (low, high) pairs; could not "
-                              f"convert them ({exc})") from None
-    if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
-        raise ShapeError(f"bounds of {owner} must have shape (d, 2), one (low, high) pair per "
-                         f"dimension; got an array of shape {b.shape}")
-    bad = np.argwhere(~np.isfinite(b))
-    if bad.size:
-        j, k = (int(t) for t in bad[0])
-        raise ValidationError(f"bounds of {owner} must be finite; got bounds[{j}][{k}] = "
-                              f"{float(b[j, k])!r}")
+    b = as_matrix(bounds, "bounds", owner, columns=2,
+                  shape_rule="(d, 2), one (low, high) pair per dimension")
     bad = np.flatnonzero(b[:, 0] >= b[:, 1])
     if bad.size:
         j = int(bad[0])
