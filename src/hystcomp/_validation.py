@@ -79,10 +79,11 @@ def as_vector(value: Any, name: str, owner: str | None = None, *, allow_empty: b
 
 
 def as_matrix(value: Any, name: str, owner: str | None, *, columns: int, shape_rule: str,
-              allow_row: bool = False) -> np.ndarray:
+              allow_row: bool = False, index_format: str = "[{i}, {j}]") -> np.ndarray:
     """Return ``value`` as a finite, C-contiguous float64 array of shape ``(m, columns)``, m >= 1.
 
-    ``shape_rule`` describes the expected shape in the error message; with ``allow_row`` a
+    ``shape_rule`` describes the expected shape in the error message and ``index_format`` how
+    an offending entry is named (``"[{i}][{j}]"`` for a list of pairs); with ``allow_row`` a
     single 1-D row of ``columns`` values is taken as shape ``(1, columns)``.
     """
     where = _where(name, owner)
@@ -98,8 +99,8 @@ def as_matrix(value: Any, name: str, owner: str | None, *, columns: int, shape_r
     bad = np.argwhere(~np.isfinite(arr))
     if bad.size:
         i, j = (int(v) for v in bad[0])
-        raise ValidationError(f"{where} must be finite; got {name}[{i}][{j}] = "
-                              f"{float(arr[i, j])!r}")
+        raise ValidationError(f"{where} must be finite; got "
+                              f"{name}{index_format.format(i=i, j=j)} = {float(arr[i, j])!r}")
     return np.ascontiguousarray(arr)
 
 

@@ -70,7 +70,7 @@ class _Swarm:
 
 def check_bounds(bounds: Any, owner: str) -> tuple[np.ndarray, np.ndarray]:
     """Return ``(low, high)`` from ``bounds`` given as ``d`` pairs ``(low_j, high_j)``."""
-    b = as_matrix(bounds, "bounds", owner, columns=2,
+    b = as_matrix(bounds, "bounds", owner, columns=2, index_format="[{i}][{j}]",
                   shape_rule="(d, 2), one (low, high) pair per dimension")
     bad = np.flatnonzero(b[:, 0] >= b[:, 1])
     if bad.size:
