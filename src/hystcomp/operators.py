@@ -29,6 +29,7 @@ from ._kernels import operators as _k
 from ._validation import as_float, as_signal, as_state_vector, as_thresholds
 
 __all__ = [
+    "StreamingEvaluator",
     "PlayOperatorBank",
     "StopOperatorBank",
     "PlayOperator",
@@ -69,7 +70,49 @@ def as_stop_state(state, n: int, owner: str, *, check_finite: bool = True) -> St
     return StopState(as_float(state.last_input, "state.last_input", owner), e)
 
 
-class _Bank:
+class StreamingEvaluator:
+    """``run`` and ``step`` of operator banks and models over one compiled ``_run``.
+
+    Subclasses provide ``_checked_state(state, check_finite)`` (a validated private copy of
+    the state) and ``_run(xs, state) -> (out, final_state)`` (the kernel call); ``step`` feeds
+    ``_run`` a one-sample signal, so streaming equals batch evaluation bitwise.
+    """
+
+    def _checked_state(self, state, check_finite: bool):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _run(self, xs: np.ndarray, state):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _sample(self, out: np.ndarray):
+        """The output of a one-sample run (its first row)."""
+        return out[0]
+
+    def run(self, x, state=None):
+        """Evaluate on the signal ``x``; returns ``(output, final_state)``.
+
+        Parameters
+        ----------
+        x : array_like, shape (T,)
+            Input signal (1-D, finite, non-empty).
+        state : optional
+            Initial state (see ``initial_state``); zero by default. Not modified.
+        """
+        return self._run(as_signal(x, "x", type(self).__name__), self._checked_state(state, True))
+
+    def step(self, x_k: float, state=None):
+        """Advance one sample through the batch kernel; returns ``(output_k, new_state)``.
+
+        ``state`` is not modified. A float64 state array returned by ``run`` or ``step`` is
+        taken without the finiteness scan (the real-time fast path); other states are
+        validated in full.
+        """
+        xs = np.array([as_float(x_k, "x_k", type(self).__name__)])
+        out, new_state = self._run(xs, self._checked_state(state, False))
+        return self._sample(out), new_state
+
+
+class _Bank(StreamingEvaluator):
     _name = "OperatorBank"
 
     def __init__(self, thresholds) -> None:
@@ -87,35 +130,6 @@ class _Bank:
     def __repr__(self) -> str:
         r = self.thresholds
         return f"{type(self).__name__}(n={r.size}, thresholds=[{r[0]:g} .. {r[-1]:g}])"
-
-    def _run(self, xs: np.ndarray, state) -> tuple[np.ndarray, object]:  # pragma: no cover
-        raise NotImplementedError
-
-    def run(self, x, state=None):
-        """Evaluate the bank on the signal ``x`` (see the class docstring for the state).
-
-        Parameters
-        ----------
-        x : array_like, shape (T,)
-            Input signal (1-D, finite, non-empty).
-        state : optional
-            Initial state; zero by default. Not modified.
-
-        Returns
-        -------
-        outputs : ndarray, shape (T, n)
-        final_state
-        """
-        return self._run(as_signal(x, "x", self._name), self._checked_state(state, True))
-
-    def step(self, x_k: float, state=None):
-        """Advance one sample; returns ``(outputs_k, new_state)`` without modifying ``state``.
-
-        Calls the same compiled kernel as :meth:`run`.
-        """
-        xs = np.array([as_float(x_k, "x_k", self._name)])
-        out, new_state = self._run(xs, self._checked_state(state, False))
-        return out[0], new_state
 
 
 class PlayOperatorBank(_Bank):

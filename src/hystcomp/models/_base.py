@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import as_float, as_signal, as_thresholds, as_vector, check_same_length
+from .._validation import as_float, as_thresholds, as_vector, check_same_length
+from ..operators import StreamingEvaluator
 
 
-class OperatorSuperposition:
+class OperatorSuperposition(StreamingEvaluator):
     """Common part of ``linear*x + sum_i w_i O_{r_i}[x] + offset`` models (O = play or stop)."""
 
     _linear_name = "linear_weight"
@@ -33,33 +34,12 @@ class OperatorSuperposition:
         """Number of operators ``n``."""
         return int(self.thresholds.size)
 
-    # -- evaluation: subclasses provide _checked_state(state, check_finite) and _run(xs, state)
-    def run(self, x, state=None):
-        """Evaluate on the signal ``x``; returns ``(y, final_state)``. ``state`` is not modified.
-
-        Parameters
-        ----------
-        x : array_like, shape (T,)
-            Input signal (1-D, finite, non-empty).
-        state : optional
-            Initial operator state (see :meth:`initial_state`); zero by default.
-        """
-        name = type(self).__name__
-        return self._run(as_signal(x, "x", name), self._checked_state(state, True))
-
     def __call__(self, x, state=None) -> np.ndarray:
         """Output only: ``model(x) == model.run(x)[0]``."""
         return self.run(x, state)[0]
 
-    def step(self, x_k: float, state=None):
-        """One sample through the batch kernel; returns ``(y_k, new_state)``.
-
-        A float64 state array returned by :meth:`run` or :meth:`step` is taken without the
-        finiteness scan (the real-time fast path); other states are validated in full.
-        """
-        xs = np.array([as_float(x_k, "x_k", type(self).__name__)])
-        y, new_state = self._run(xs, self._checked_state(state, False))
-        return float(y[0]), new_state
+    def _sample(self, out: np.ndarray) -> float:
+        return float(out[0])
 
     def _same_params(self, other) -> bool:
         return (type(self) is type(other) and self._linear == other._linear
