@@ -8,11 +8,13 @@ import re
 import numpy as np
 import pytest
 
-from ._plants_for_tests import demo_model
 from hystcomp.cli.main import main
 from hystcomp.experiments import identification_excitation, identify_inverse, record
 from hystcomp.model_io import save_model
 from hystcomp.plants import MSMAActuator
+
+from ._plants_for_tests import demo_model
+from ._cli import error_line
 
 
 @pytest.fixture
@@ -20,12 +22,6 @@ def model_file(tmp_path):
     path = tmp_path / "model.json"
     path.write_text("{}")
     return path
-
-
-def _err_line(capsys):
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1, err
-    return err
 
 
 @pytest.mark.parametrize("extra,match", [
@@ -39,14 +35,14 @@ def _err_line(capsys):
 def test_argument_errors_exit_2_with_one_line(extra, match, model_file, tmp_path, capsys):
     argv = ["simulate", "--model", str(model_file), "--out", str(tmp_path / "o"), *extra]
     assert main(argv) == 2
-    assert match in _err_line(capsys)
+    assert match in error_line(capsys)
 
 
 def test_missing_model_and_out_are_refused(tmp_path, capsys):
     assert main(["simulate", "--out", str(tmp_path)]) == 2
-    assert "--model" in _err_line(capsys)
+    assert "--model" in error_line(capsys)
     assert main(["simulate", "--model", str(tmp_path / "none.json"), "--out", "x"]) == 2
-    assert "does not exist" in _err_line(capsys)
+    assert "does not exist" in error_line(capsys)
 
 
 def test_bad_reference_file(model_file, tmp_path, capsys):
@@ -54,13 +50,13 @@ def test_bad_reference_file(model_file, tmp_path, capsys):
     bad.write_text("t,yd\n0,1,2\n")
     assert main(["simulate", "--model", str(model_file), "--reference", str(bad),
                  "--out", str(tmp_path / "o")]) == 2
-    assert "reference file" in _err_line(capsys)
+    assert "reference file" in error_line(capsys)
 
 
 def test_file_that_is_not_a_model_is_refused(model_file, tmp_path, capsys):
     assert main(["simulate", "--model", str(model_file), "--duration", "0.01",
                  "--out", str(tmp_path / "o")]) == 2
-    assert "not a hystcomp model file" in _err_line(capsys)
+    assert "not a hystcomp model file" in error_line(capsys)
 
 
 def _metrics(text: str) -> dict[str, float]:
@@ -119,9 +115,9 @@ def test_pi_plant_from_forward_model_file_tracks_at_round_off(tmp_path, capsys):
 def test_model_of_the_wrong_kind_or_units_is_refused(msma_inverse_file, tmp_path, capsys):
     assert main(["simulate", "--plant", "pi", "--model", str(msma_inverse_file),
                  "--out", str(tmp_path / "o")]) == 2
-    assert "forward PIModel" in _err_line(capsys)
+    assert "forward PIModel" in error_line(capsys)
     # a forward model in T -> mm inverted gives mm -> T: fine; one in mm -> T is refused
     bad = save_model(demo_model().inverse(), tmp_path / "backwards.json")
     assert main(["simulate", "--plant", "msma", "--model", str(bad),
                  "--out", str(tmp_path / "o")]) == 2
-    assert "must map mm to T" in _err_line(capsys)
+    assert "must map mm to T" in error_line(capsys)

@@ -7,7 +7,6 @@ import json
 import numpy as np
 import pytest
 
-from ._plants_for_tests import StaticPIPlant, demo_model
 from hystcomp.cli.main import main
 from hystcomp.control import PID, HybridController
 from hystcomp.model_io import save_model
@@ -15,6 +14,9 @@ from hystcomp.plants import MSMAActuator
 from hystcomp.simulate import simulate
 from hystcomp.tuning import closed_loop_objective, crossover_pso
 from hystcomp.tuning.problems import msma_tuning_problem
+
+from ._plants_for_tests import StaticPIPlant, demo_model
+from ._cli import error_line
 
 TS = 1e-3
 T = np.arange(800) * TS
@@ -79,12 +81,6 @@ def test_optimiser_runs_on_the_objective():
     assert res.fun <= f(np.array([[0.1, 1.0, 0.0]]))[0]
 
 
-def _err_line(capsys):
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1, err
-    return err
-
-
 @pytest.mark.parametrize("extra,match", [
     (["--plant", "piezo"], "Invalid value for '--plant'"),
     (["--method", "ga"], "Invalid value for '--method'"),
@@ -96,13 +92,13 @@ def _err_line(capsys):
 ])
 def test_tune_argument_errors_exit_2_with_one_line(extra, match, tmp_path, capsys):
     assert main(["tune", "--out", str(tmp_path / "o"), *extra]) == 2
-    assert match in _err_line(capsys)
+    assert match in error_line(capsys)
     assert not (tmp_path / "o").exists()
 
 
 def test_tune_missing_out_exits_2(capsys):
     assert main(["tune"]) == 2
-    assert "--out" in _err_line(capsys)
+    assert "--out" in error_line(capsys)
 
 
 def test_tune_end_to_end_with_a_model_file(tmp_path, capsys):
