@@ -60,7 +60,7 @@ def record(plant, u: Signal) -> Dataset:
 
 
 def identify_inverse(data: Dataset, *, n_operators: int = 2000, band: float = 0.02,
-                     **fit_options) -> FitResult:
+                     monotone: bool = True, **fit_options) -> FitResult:
     """Fit the paper's inverse PI model (stop operators of y -> u) to recorded data.
 
     Samples whose output lies in the outer ``band`` fraction of the output range (the
@@ -68,6 +68,11 @@ def identify_inverse(data: Dataset, *, n_operators: int = 2000, band: float = 0.
     there the input is not a function of the output, and a tracking reference stays inside.
     These are the per-sample weights :math:`\\alpha_t` of the weighted least-squares
     criterion (THEORY.md section 4).
+
+    ``monotone=True`` (the default here) fits non-negative weights :math:`a, b_i \\ge 0`, so
+    the compensation signal moves in the direction of the desired output: on the default MSMA
+    actuator the unconstrained fit turned the input around while the reference kept falling,
+    which stalled the plant and left steps in the tracked output.
     """
     b = as_float(band, "band", "identify_inverse", low=0.0, high=0.5)
     y = data.y
@@ -76,4 +81,4 @@ def identify_inverse(data: Dataset, *, n_operators: int = 2000, band: float = 0.
     weights = np.where(inside, 1.0, 1e-4)
     return fit_inverse_pi(data.u, y, n_operators=n_operators, sample_weights=weights,
                           input_unit=data.input_unit, output_unit=data.output_unit,
-                          **fit_options)
+                          monotone=monotone, **fit_options)

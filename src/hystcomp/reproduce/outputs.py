@@ -110,10 +110,12 @@ def report_markdown(study: Study, res: dict, figures: list[str]) -> str:
         f"({sc['open_loop']['error_rate_percent']:.2f} %) is well above the paper's 0.67 %: "
         "this is model mismatch the paper's simulation did not face (no inverse crime here: "
         "the inverse is identified from the plant's input/output data only).",
-        "- **Where the error is.** The open-loop error is largest where the fitted inverse "
-        "misses the plant's loop shape (steps in the compensated output where many KP "
-        "hysterons switch together, and the branch ends); feedback removes most of it, and "
-        "the MSE drops far more than the maximum error, which is set by short transients.",
+        "- **Where the error is.** The compensated open loop still shows a residual loop "
+        "(fig09): the PI inverse's operators are symmetric while the plant's loop is "
+        "asymmetric, with a dead zone below the onset field; the inverse is fitted with "
+        "non-negative weights, so the compensation signal is monotone along the reference. "
+        "Feedback removes most of the residual, and the MSE drops far more than the maximum "
+        "error, which is set by the start of the run and the reversals.",
         "- **Feedback.** The hybrid controller cuts the MSE from "
         f"{sc['open_loop']['mse']:.3g} to {sc['hybrid']['mse']:.3g} mm² without interference "
         f"and from {sc['open_loop_disturbed']['mse']:.3g} to {sc['hybrid_disturbed']['mse']:.3g} "
