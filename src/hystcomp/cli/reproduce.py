@@ -24,7 +24,7 @@ def reproduce(config_path: Path | None, out: Path, quick: bool) -> None:
     overrides = {"quick": True} if quick else {}
     cfg = load_config(config_path, **overrides)  # refused before any work starts
     t0 = time.perf_counter()
-    with tqdm(total=7, desc="reproduce", unit="stage", leave=False,
+    with tqdm(total=6, desc="reproduce", unit="stage", leave=False,
               bar_format="{desc}: {n}/{total} {bar} {elapsed} {postfix}") as bar:
         def progress(stage: str) -> None:
             bar.set_postfix_str(stage)

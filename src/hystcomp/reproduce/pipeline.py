@@ -16,14 +16,13 @@ from typing import Any
 
 import numpy as np
 
-from ..control import PID, HybridController, InverseFeedforward
-from ..experiments import identification_excitation, identify_inverse, record
+from ..control import HybridController, InverseFeedforward
+from ..errors import ConfigError
 from ..identification import FitResult
-from ..models import StopPIModel
-from ..plants import MSMAActuator
-from ..signals import Disturbance, Signal, one_sided_sinusoid, random_interference
-from ..simulate import SimulationResult, simulate, simulate_gains
-from ..tuning import TuningResult, crossover_pso, pso
+from ..signals import Disturbance, Signal
+from ..simulate import SimulationResult, simulate
+from ..tuning import TuningResult, closed_loop_objective, crossover_pso, pso
+from .setup import gain_bounds, identify, make_hybrid, make_interference, make_plant, make_reference
 
 __all__ = ["Study", "run_study", "SCENARIOS"]
 
@@ -77,13 +76,6 @@ def _seeds(root: int) -> dict[str, int]:
     return {n: int(c.generate_state(1)[0]) for n, c in zip(names, children)}
 
 
-def _plant(cfg: dict[str, Any], noise_seed: int) -> MSMAActuator:
-    p = cfg["plant"]
-    return MSMAActuator(sample_time=p["sample_time"], noise_rms=p["noise_rms"],
-                        coil_time_constant=p["coil_time_constant"] or None,
-                        natural_frequency=400.0 if p["mechanics"] else None, seed=noise_seed)
-
-
 def run_study(config: dict[str, Any], progress: Callable[[str], None] | None = None) -> Study:
     """Run the whole study for a validated configuration (see :func:`load_config`).
 
@@ -97,49 +89,29 @@ def run_study(config: dict[str, Any], progress: Callable[[str], None] | None = N
     ts = cfg["plant"]["sample_time"]
     timings: dict[str, float] = {}
 
-    def plant() -> MSMAActuator:
-        return _plant(cfg, seeds["plant_noise"])
+    def plant():
+        return make_plant(cfg, seeds["plant_noise"])
 
-    say("identification experiment")
+    say("identification experiment and fit of the "
+        f"{cfg['identification']['n_operators']}-stop-operator inverse (RWLS)")
     t0 = time.perf_counter()
-    ic = cfg["identification"]
     p0 = plant()
-    excitation = identification_excitation(p0.input_range, ts, frequency=ic["excitation_frequency"],
-                                           periods=ic["excitation_periods"],
-                                           floor=ic["excitation_floor"])
-    data = record(p0, excitation)
-    say(f"fitting the {ic['n_operators']}-stop-operator inverse (RWLS)")
-    fit = identify_inverse(data, n_operators=ic["n_operators"], method=ic["method"],
-                           solver=ic["solver"], monotone=ic["monotone"],
-                           forgetting_factor=ic["forgetting_factor"],
-                           initial_covariance=ic["initial_covariance"])
-    inverse: StopPIModel = fit.model
+    data, fit = identify(cfg, p0)
+    inverse = fit.model
     timings["identification"] = time.perf_counter() - t0
 
+    reference = make_reference(cfg)
+    interference = make_interference(cfg, seeds["interference"])
     rc = cfg["reference"]
-    duration = rc["samples"] * ts
-    reference = one_sided_sinusoid(rc["amplitude"], rc["frequency"], ts, duration,
-                                   offset=rc["offset"])
-    reference = Signal(reference.t[:rc["samples"]], reference.values[:rc["samples"]])
-    interference = random_interference(cfg["interference"]["amplitude"], ts, duration,
-                                       hold_time=cfg["interference"]["hold_time"],
-                                       seed=seeds["interference"])
-    interference = Disturbance(interference.t[:rc["samples"]],
-                               interference.values[:rc["samples"]], interference.entry)
     start = int(round(cfg["metrics"]["skip_periods"] / rc["frequency"] / ts))
     if start >= rc["samples"] - 1:
-        from ..errors import ConfigError
-
         raise ConfigError(f"config key metrics.skip_periods leaves no samples to evaluate; "
                           f"got {cfg['metrics']['skip_periods']!r}")
     study = Study(cfg, seeds, data, fit, reference, interference,
                   compensation=inverse(reference.values), timings=timings)
 
-    u_min, u_max = p0.input_range
-
     def hybrid(gains) -> HybridController:
-        pid = PID(*gains, ts, form=cfg["pid"]["form"], u_min=u_min, u_max=u_max)
-        return HybridController(inverse, pid, u_min=u_min, u_max=u_max)
+        return make_hybrid(cfg, inverse, gains, p0.input_range)
 
     def run(name: str, controller) -> None:
         disturbed = SCENARIOS[name][1]
@@ -154,20 +126,15 @@ def run_study(config: dict[str, Any], progress: Callable[[str], None] | None = N
 
     hand = cfg["pid"]["hand_tuned"]
     tc = cfg["tuning"]
-    bounds = np.column_stack([tc["bounds_low"], tc["bounds_high"]])
-    template = hybrid(hand)
-
-    def objective(gains: np.ndarray) -> np.ndarray:
-        # the fitness of paper step 1d): tracking MSE of the closed loop over the run, with
-        # the same sensor noise for every particle and every iteration
-        return simulate_gains(plant(), template, reference, gains, start=start).mse
-
+    # the fitness of paper step 1d): tracking MSE of the closed loop over the run, with the
+    # same sensor noise for every particle and every iteration (common random numbers)
+    objective = closed_loop_objective(plant(), hybrid(hand), reference, start=start)
     for key, method, fn in (("crossover_pso", "crossover PSO", crossover_pso),
                             ("pso", "classical PSO", pso)):
         say(f"tuning the PID gains: {method} (N = {tc['n_particles']}, "
             f"{tc['max_iter']} iterations)")
         t0 = time.perf_counter()
-        study.tuning[key] = fn(objective, hand, bounds, n_particles=tc["n_particles"],
+        study.tuning[key] = fn(objective, hand, gain_bounds(cfg), n_particles=tc["n_particles"],
                                max_iter=tc["max_iter"], init_spread=tc["init_spread"],
                                seed=seeds[key])
         timings[key] = time.perf_counter() - t0
