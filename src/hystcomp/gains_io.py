@@ -1,0 +1,118 @@
+"""Controller gain files: the PID settings that ``hystcomp tune`` writes and others read.
+
+Layout (``schema_version`` 1)::
+
+    {"format": "hystcomp-gains", "schema_version": 1,
+     "kp": ..., "ki": ..., "kd": ..., "sample_time": ..., "form": "positional" | "incremental",
+     "anti_windup": "conditional" | "back-calculation" | null, "tracking_time": ... | null,
+     "u_min": ... | null, "u_max": ... | null, "input_unit": "...", "output_unit": "...",
+     "provenance": {... tuner, seed, cost, model file ...}}
+
+``u_min``/``u_max`` are the saturation of the total command (``null`` = unbounded). Gains are
+in input unit per output unit (``kp``), per second (``ki``) and times second (``kd``). Floats are
+written with ``repr`` precision, so loading gives bitwise the same values. Writes are atomic.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+from ._atomic import atomic_write
+from .errors import DataFileError
+
+__all__ = ["GAINS_SCHEMA_VERSION", "save_gains", "load_gains"]
+
+GAINS_SCHEMA_VERSION = 1
+_FORMAT = "hystcomp-gains"
+_FORMS = ("positional", "incremental")
+_ANTI_WINDUP = ("conditional", "back-calculation", None)
+
+
+def _finite(value: Any) -> bool:
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value))
+
+
+def save_gains(path: str | os.PathLike, *, kp: float, ki: float, kd: float,
+               sample_time: float, form: str = "positional",
+               anti_windup: str | None = "conditional", tracking_time: float | None = None,
+               u_min: float | None = None, u_max: float | None = None, input_unit: str = "",
+               output_unit: str = "", provenance: dict[str, Any] | None = None) -> Path:
+    """Write a gains file (layout in the module docstring); returns the path written."""
+    doc = {"format": _FORMAT, "schema_version": GAINS_SCHEMA_VERSION,
+           "kp": float(kp), "ki": float(ki), "kd": float(kd), "sample_time": float(sample_time),
+           "form": form, "anti_windup": anti_windup,
+           "tracking_time": None if tracking_time is None else float(tracking_time),
+           "u_min": None if u_min is None or math.isinf(u_min) else float(u_min),
+           "u_max": None if u_max is None or math.isinf(u_max) else float(u_max),
+           "input_unit": input_unit, "output_unit": output_unit,
+           "provenance": dict(provenance or {})}
+    _check(doc, Path(path))
+    try:
+        text = json.dumps(doc, indent=1, allow_nan=False)
+    except (TypeError, ValueError) as exc:
+        raise DataFileError(f"provenance of save_gains must be JSON-serialisable with finite "
+                            f"numbers; {exc}") from None
+    return atomic_write(path, text + "\n")
+
+
+def _check(doc: dict, p: Path) -> None:
+    for key in ("kp", "ki", "kd"):
+        if not _finite(doc.get(key)):
+            raise DataFileError(f"{p}: {key} must be a finite number; got {doc.get(key)!r}")
+    ts = doc.get("sample_time")
+    if not (_finite(ts) and ts > 0):
+        raise DataFileError(f"{p}: sample_time must be a finite number > 0; got {ts!r}")
+    if doc.get("form") not in _FORMS:
+        raise DataFileError(f"{p}: form must be one of {list(_FORMS)}; got {doc.get('form')!r}")
+    if doc.get("anti_windup") not in _ANTI_WINDUP:
+        raise DataFileError(f"{p}: anti_windup must be one of {list(_ANTI_WINDUP)}; got "
+                            f"{doc.get('anti_windup')!r}")
+    tt = doc.get("tracking_time")
+    if tt is not None and not (_finite(tt) and tt > 0):
+        raise DataFileError(f"{p}: tracking_time must be null or a finite number > 0; "
+                            f"got {tt!r}")
+    lo, hi = doc.get("u_min"), doc.get("u_max")
+    for key, v in (("u_min", lo), ("u_max", hi)):
+        if v is not None and not _finite(v):
+            raise DataFileError(f"{p}: {key} must be null or a finite number; got {v!r}")
+    if lo is not None and hi is not None and not lo < hi:
+        raise DataFileError(f"{p}: u_min must be < u_max; got u_min = {lo!r}, u_max = {hi!r}")
+    for key in ("input_unit", "output_unit"):
+        if not isinstance(doc.get(key), str):
+            raise DataFileError(f"{p}: {key} must be a string; got {doc.get(key)!r}")
+    if not isinstance(doc.get("provenance"), dict):
+        raise DataFileError(f"{p}: provenance must be an object; got {doc.get('provenance')!r}")
+
+
+def load_gains(path: str | os.PathLike) -> dict[str, Any]:
+    """Read and validate a gains file; returns its mapping (layout in the module docstring).
+
+    Raises
+    ------
+    DataFileError
+        Missing or unreadable file, not JSON, not a gains file, another schema version, or a
+        field that breaks its rule; the message names the file and the field.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise DataFileError(f"{p}: no such gains file")
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise DataFileError(f"{p}: not a text (UTF-8) file") from None
+    except (json.JSONDecodeError, RecursionError, ValueError) as exc:
+        raise DataFileError(f"{p}: corrupt gains file: {exc}") from None
+    if not isinstance(doc, dict) or doc.get("format") != _FORMAT:
+        raise DataFileError(f"{p}: not a hystcomp gains file (missing \"format\": "
+                            f"\"{_FORMAT}\")")
+    if doc.get("schema_version") != GAINS_SCHEMA_VERSION:
+        raise DataFileError(f"{p}: incompatible schema_version {doc.get('schema_version')!r}; "
+                            f"this hystcomp reads schema_version {GAINS_SCHEMA_VERSION}")
+    doc.setdefault("provenance", {})
+    _check(doc, p)
+    return doc
