@@ -37,6 +37,11 @@ def _finite(value: Any) -> bool:
             and math.isfinite(value))
 
 
+def _unbounded_as_none(limit: Any, infinity: float) -> Any:
+    """``None`` for an absent limit or the matching infinity (stored as JSON null)."""
+    return None if limit is None or (_finite(limit) is False and limit == infinity) else limit
+
+
 def save_gains(path: str | os.PathLike, *, kp: float, ki: float, kd: float,
                sample_time: float, form: str = "positional",
                anti_windup: str | None = "conditional", tracking_time: float | None = None,
@@ -44,14 +49,16 @@ def save_gains(path: str | os.PathLike, *, kp: float, ki: float, kd: float,
                output_unit: str = "", provenance: dict[str, Any] | None = None) -> Path:
     """Write a gains file (layout in the module docstring); returns the path written."""
     doc = {"format": _FORMAT, "schema_version": GAINS_SCHEMA_VERSION,
-           "kp": float(kp), "ki": float(ki), "kd": float(kd), "sample_time": float(sample_time),
-           "form": form, "anti_windup": anti_windup,
-           "tracking_time": None if tracking_time is None else float(tracking_time),
-           "u_min": None if u_min is None or math.isinf(u_min) else float(u_min),
-           "u_max": None if u_max is None or math.isinf(u_max) else float(u_max),
+           "kp": kp, "ki": ki, "kd": kd, "sample_time": sample_time, "form": form,
+           "anti_windup": anti_windup, "tracking_time": tracking_time,
+           "u_min": _unbounded_as_none(u_min, -math.inf),
+           "u_max": _unbounded_as_none(u_max, math.inf),
            "input_unit": input_unit, "output_unit": output_unit,
            "provenance": dict(provenance or {})}
     _check(doc, Path(path))
+    for key in ("kp", "ki", "kd", "sample_time", "tracking_time", "u_min", "u_max"):
+        if doc[key] is not None:
+            doc[key] = float(doc[key])
     try:
         text = json.dumps(doc, indent=1, allow_nan=False)
     except (TypeError, ValueError) as exc:
