@@ -7,7 +7,7 @@ inverse fitted to it (:func:`hystcomp.experiments.identify_inverse`). Hybrid con
 
 1. µs per streaming ``HybridController.step`` from Python (target <= 10 µs, i.e. a 100 kHz loop),
    against the same step written with numpy per sample.
-2. Particle-samples per second of the batched closed loop ``simulate_gains`` against the plant's
+2. Particle-samples per second of the batched closed loop ``simulate_batch`` against the plant's
    own batch ``simulate`` (the cost floor per sample; target: within 1.5x) and against a
    per-particle Python loop over ``controller.step`` / ``plant.step`` (target: >= 50x), all
    measured in this run.
@@ -26,7 +26,7 @@ from hystcomp.control import PID, HybridController
 from hystcomp.experiments import identification_excitation, identify_inverse, record
 from hystcomp.plants import MSMAActuator
 from hystcomp.signals import one_sided_sinusoid
-from hystcomp.simulate import simulate_gains
+from hystcomp.simulate import simulate_batch
 
 REPEATS = 5
 TS = 1e-4
@@ -84,7 +84,7 @@ def bench_batch(plant, hybrid, m: int = 32, n: int = 10000, m_python: int = 2) -
     gains = rng.uniform([0.05, 20.0, 0.0], [0.6, 400.0, 1e-5], size=(m, 3))
     u_ff = hybrid.feedforward.signal(ref)
 
-    t_batch = median_time(lambda: simulate_gains(plant, hybrid, ref, gains), REPEATS)
+    t_batch = median_time(lambda: simulate_batch(plant, hybrid, ref, gains), REPEATS)
     t_plant = median_time(lambda: (plant.reset(), plant.simulate(u_ff)), REPEATS)
 
     def python_loop():
@@ -101,7 +101,7 @@ def bench_batch(plant, hybrid, m: int = 32, n: int = 10000, m_python: int = 2) -
     per_plant = t_plant / n
     per_py = t_py / (m_python * n)
     print(f"batched closed loop on MSMAActuator(): {m} particles x {n} samples:")
-    print(f"  simulate_gains        {1 / per_batch:12.4g} particle-samples/s "
+    print(f"  simulate_batch        {1 / per_batch:12.4g} particle-samples/s "
           f"({per_batch * 1e9:8.1f} ns each)")
     print(f"  plant.simulate        {1 / per_plant:12.4g} samples/s          "
           f"({per_plant * 1e9:8.1f} ns each) -> batch/plant cost per sample "

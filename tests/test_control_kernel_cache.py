@@ -1,5 +1,6 @@
-"""Controller kernels are read from numba's on-disk cache by a second process; the closed-loop
-kernels that take the plant's step function are (necessarily) compiled per process."""
+"""Controller and model kernels are read from numba's on-disk cache by a second process; the
+closed-loop kernels that take step functions, and the compositions that close over them, are
+(necessarily) compiled per process."""
 
 from __future__ import annotations
 
@@ -10,31 +11,39 @@ import sys
 from pathlib import Path
 
 from hystcomp._kernels import control as kc
+from hystcomp._kernels import operators as ko
 
-CACHED = ("pid_step", "feedforward_step", "hybrid_step", "_diverged", "mean_squared_error_run")
-PER_PROCESS = ("closed_loop_run", "batch_mse_run", "batch_signals_run")
+CACHED = ("pid_step", "pid_core", "playback_step", "_diverged", "mean_square_run")
+CACHED_MODELS = ("play_model_step", "stop_model_step")
+PER_PROCESS = ("closed_loop_run", "batch_run", "open_loop_run")
 
 _SCRIPT = """
 import json
 import numpy as np
 from hystcomp._kernels import control as kc
+from hystcomp._kernels import operators as ko
+from hystcomp.contract import playback
 from hystcomp.control import PID, HybridController, InverseFeedforward
-from hystcomp.models import StopPIModel
+from hystcomp.models import PIModel, StopPIModel
 h = HybridController(StopPIModel(1.0, [0.0, 0.1], [0.1, 0.1]), PID(0.3, 200.0, 0.0, 1e-4),
                      u_min=0.0, u_max=0.7)
 h.step(0.1, 0.0)
 PID(1.0, 1.0, 0.0, 1e-3).step(0.1, 0.0)
-InverseFeedforward(StopPIModel(1.0, [0.0], [0.1])).step(0.1)
+InverseFeedforward(PIModel(1.0, [0.0], [0.1])).step(0.1)
+k = playback(np.ones(2))
+k.step(0.0, 0.0, k.params, k.fresh_state())
 kc._diverged(0.0, 0.0, 1.0)
-kc.mean_squared_error_run(np.ones(3), np.zeros(3), 0)
-print(json.dumps({n: [sum(getattr(kc, n).stats.cache_hits.values()),
-                      sum(getattr(kc, n).stats.cache_misses.values())] for n in %r}))
-""" % (CACHED,)
+kc.mean_square_run(np.ones(3), 0)
+stats = [(m, n) for m, names in ((kc, %r), (ko, %r)) for n in names]
+print(json.dumps({n: [sum(getattr(m, n).stats.cache_hits.values()),
+                      sum(getattr(m, n).stats.cache_misses.values())] for m, n in stats}))
+""" % (CACHED, CACHED_MODELS)
 
 
 def test_cache_flags():
-    for name in CACHED:
-        assert getattr(kc, name)._cache.__class__.__name__ == "FunctionCache", name
+    for module, names in ((kc, CACHED), (ko, CACHED_MODELS)):
+        for name in names:
+            assert getattr(module, name)._cache.__class__.__name__ == "FunctionCache", name
     for name in PER_PROCESS:
         assert getattr(kc, name)._cache.__class__.__name__ == "NullCache", name
 

@@ -14,7 +14,7 @@ from hystcomp.control import PID, HybridController, InverseFeedforward
 from hystcomp.experiments import identification_excitation, identify_inverse, record
 from hystcomp.plants import MSMAActuator
 from hystcomp.signals import one_sided_sinusoid, random_interference
-from hystcomp.simulate import simulate, simulate_gains
+from hystcomp.simulate import simulate, simulate_batch
 
 TS = 1e-4
 
@@ -57,7 +57,7 @@ def test_hybrid_beats_open_loop_under_interference(inverse, reference, interfere
 def test_batched_gains_equal_separate_simulations_on_msma(inverse, reference, interference):
     gains = np.array([[0.3, 200.0, 0.0], [0.1, 50.0, 1e-5], [0.5, 400.0, 0.0],
                       [-40.0, -4e5, 0.0]])  # the last one is destabilising
-    batch = simulate_gains(MSMAActuator(seed=7), _hybrid(inverse), reference, gains,
+    batch = simulate_batch(MSMAActuator(seed=7), _hybrid(inverse), reference, gains,
                            interference, return_signals=True)
     # u is saturated to [0, 0.7] T and the actuator's stroke is bounded: nothing can diverge,
     # the bad gains just give a large error

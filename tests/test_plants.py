@@ -288,9 +288,9 @@ def test_pi_plant_equals_pi_model():
     m = PIModel(0.8, [0.0, 0.1, 0.3], [0.4, -0.1, 0.3], 0.05, input_unit="V", output_unit="um")
     u = np.random.default_rng(2).uniform(-1, 1, 200)
     p = PIPlant(m)
-    np.testing.assert_allclose(p.simulate(u), m.run(u)[0], rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(p.simulate(u), m.run(u)[0])  # the model's own kernel
     assert (p.input_unit, p.output_unit) == ("V", "um")
-    with pytest.raises(TypeError, match="model of PIPlant must be a PIModel"):
+    with pytest.raises(TypeError, match=r"model of PIPlant must be a model with kernel\(\)"):
         PIPlant("not a model")
 
 

@@ -13,7 +13,7 @@ from ._plants_for_tests import PythonPIPlant, StaticPIPlant, demo_model
 from hystcomp.control import PID, HybridController, InverseFeedforward
 from hystcomp.errors import ShapeError, ValidationError
 from hystcomp.models import PIModel
-from hystcomp.simulate import simulate, simulate_gains
+from hystcomp.simulate import simulate, simulate_batch
 
 TS = 1e-3
 T = np.arange(1500) * TS
@@ -109,8 +109,8 @@ def test_batched_equals_separate_simulations_bitwise():
     d = SimpleNamespace(values=np.where(T > 0.7, 0.02, 0.0), entry="output")
     gains = np.array([[0.4, 60.0, 1e-4], [0.1, 5.0, 0.0], [0.8, 120.0, 2e-4], [0.0, 0.0, 0.0]])
     for template in (_hybrid(), _hybrid(form="incremental"), PID(0.0, 0.0, 0.0, TS)):
-        batch = simulate_gains(plant, template, REF, gains, d, start=200, return_signals=True)
-        fast = simulate_gains(plant, template, REF, gains, d, start=200)
+        batch = simulate_batch(plant, template, REF, gains, d, start=200, return_signals=True)
+        fast = simulate_batch(plant, template, REF, gains, d, start=200)
         np.testing.assert_array_equal(batch.mse, fast.mse)
         for j, g in enumerate(gains):
             one = simulate(plant, template.with_gains(*g), REF, d, start=200)
@@ -123,12 +123,12 @@ def test_unstable_gains_are_flagged_and_do_not_affect_other_particles():
     plant = StaticPIPlant()  # unbounded input: a loop gain above 1 explodes
     gains = np.array([[0.4, 60.0, 0.0], [5.0, 0.0, 0.0], [0.2, 30.0, 0.0], [-3.0, 0, 0.5]])
     ctrl = _hybrid(u_min=None, u_max=None)
-    batch = simulate_gains(plant, ctrl, REF, gains, return_signals=True)
+    batch = simulate_batch(plant, ctrl, REF, gains, return_signals=True)
     np.testing.assert_array_equal(batch.diverged, [False, True, False, True])
     assert np.isinf(batch.mse[[1, 3]]).all() and np.isfinite(batch.mse[[0, 2]]).all()
     assert (batch.n_completed[[1, 3]] < REF.size).all()
     assert np.isnan(batch.y[1, batch.n_completed[1] + 1:]).all()
-    stable = simulate_gains(plant, ctrl, REF, gains[[0, 2]])
+    stable = simulate_batch(plant, ctrl, REF, gains[[0, 2]])
     np.testing.assert_array_equal(stable.mse, batch.mse[[0, 2]])
     single = simulate(plant, ctrl.with_gains(5.0, 0.0, 0.0), REF)
     assert single.diverged and single.metrics["mse"] == np.inf
@@ -138,8 +138,8 @@ def test_unstable_gains_are_flagged_and_do_not_affect_other_particles():
 def test_batched_python_fallback_matches_compiled():
     gains = np.array([[0.4, 60.0, 0.0], [5.0, 0.0, 0.0]])
     ctrl = _hybrid(u_min=None, u_max=None)
-    a = simulate_gains(PythonPIPlant(), ctrl, REF[:300], gains)
-    b = simulate_gains(StaticPIPlant(), ctrl, REF[:300], gains)
+    a = simulate_batch(PythonPIPlant(), ctrl, REF[:300], gains)
+    b = simulate_batch(StaticPIPlant(), ctrl, REF[:300], gains)
     np.testing.assert_array_equal(a.diverged, b.diverged)
     np.testing.assert_allclose(a.mse, b.mse, rtol=1e-9)
 
@@ -172,13 +172,13 @@ def test_import_does_not_load_matplotlib():
      "sample_time of simulate is required"),
     (lambda p, c: simulate(p, c, REF, start=REF.size), ValidationError, "start of simulate"),
     (lambda p, c: simulate(PythonPIPlant(), c, REF, engine="compiled"), ValidationError,
-     "engine='compiled' of simulate needs a CompiledPlant"),
-    (lambda p, c: simulate_gains(p, c, REF, np.ones((2, 2))), ShapeError,
-     r"gains of simulate_gains must have shape \(m, 3\)"),
-    (lambda p, c: simulate_gains(p, c, REF, [[1.0, np.inf, 0.0]]), ValidationError,
-     r"gains\[0, 1\] = inf"),
-    (lambda p, c: simulate_gains(p, InverseFeedforward(demo_model()), REF, [[1, 0, 0]]),
-     TypeError, "controller of simulate_gains must be a PID or HybridController"),
+     "engine='compiled' of simulate needs a plant and a controller with kernel()"),
+    (lambda p, c: simulate_batch(p, c, REF, np.ones((2, 2))), ShapeError,
+     r"params of simulate_batch must have shape \(m, 3\)"),
+    (lambda p, c: simulate_batch(p, c, REF, [[1.0, np.inf, 0.0]]), ValidationError,
+     r"params\[0, 1\] = inf"),
+    (lambda p, c: simulate_batch(p, InverseFeedforward(demo_model()), REF, [[1, 0, 0]]),
+     TypeError, "controller of simulate_batch must have tunable parameters"),
 ])
 def test_bad_arguments_are_refused(call, exc, match):
     with pytest.raises(exc, match=match):

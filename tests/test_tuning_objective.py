@@ -70,7 +70,7 @@ def test_common_noise_makes_the_objective_a_function_of_the_gains():
 
 
 def test_bad_template_fails_when_building_the_objective():
-    with pytest.raises(TypeError, match="simulate_gains"):
+    with pytest.raises(TypeError, match="simulate_batch"):
         closed_loop_objective(StaticPIPlant(), object(), REF)
 
 

@@ -19,7 +19,7 @@ from .models import PIModel, StopPIModel
 from .operators import PlayOperator, PlayOperatorBank, StopOperator, StopOperatorBank, StopState
 from .plants import (BoucWenPlant, CompiledPlant, HammersteinPlant, KPPlant, LinearDynamics,
                      MSMAActuator, PIPlant, Plant, PreisachPlant)
-from .simulate import BatchSimulationResult, SimulationResult, simulate, simulate_gains
+from .simulate import BatchSimulationResult, SimulationResult, simulate, simulate_batch
 from .tuning import TuningResult, crossover_pso, evaluate_gains, pso
 
 __all__ = [
@@ -33,6 +33,6 @@ __all__ = [
     "Plant", "CompiledPlant", "MSMAActuator", "KPPlant", "PreisachPlant", "PIPlant",
     "BoucWenPlant", "HammersteinPlant", "LinearDynamics",
     "InverseFeedforward", "PID", "HybridController",
-    "simulate", "simulate_gains", "SimulationResult", "BatchSimulationResult",
+    "simulate", "simulate_batch", "SimulationResult", "BatchSimulationResult",
     "crossover_pso", "pso", "evaluate_gains", "TuningResult",
 ]

@@ -16,6 +16,34 @@ needs. Loops over many parameter rows (batched tuning) replace ``theta`` only.
 
 The anchors of this shape are python-control's ``nlsys(updfcn, outfcn, params)`` and scipy's
 ``lfilter(zi) -> zf``: explicit parameters, explicit state, one step function.
+
+What a controller declares
+--------------------------
+``tunable``
+    Names of the entries of ``theta`` (PID and hybrid: ``("kp", "ki", "kd")``; an inverse
+    feedforward: ``()``). ``with_params(theta)`` returns the same controller with other values.
+``open_loop``
+    True when the command does not depend on the measurement ``y`` (an inverse feedforward).
+``sample_time``
+    The sample time the controller was designed for, or None when it has none (a
+    rate-independent feedforward). The plant owns the sample time; a loop refuses a controller
+    made for another one.
+
+Composition
+-----------
+A composed controller (the hybrid ``sat(ff + PID)``) gets its step from a factory that closes
+over its parts' step functions (``hystcomp._kernels.control.feedforward_plus_pid``), so its
+``params`` hold only arrays and numbers and the loop never learns what it runs.
+
+Specialisation to a known reference
+-----------------------------------
+When a loop knows the whole reference in advance (simulation, batched tuning) it asks for
+:func:`loop_kernel`. An open-loop controller's command depends on ``r`` only, so it is computed
+once (:func:`precompute`: the controller's own kernel stepped over ``r`` in a compiled loop)
+and replayed by a playback kernel whose state is the sample counter. A composite offers
+``kernel_for_reference(r)`` and specialises its open-loop parts that way (the hybrid replays its
+feedforward and runs only the PID per sample and per parameter row). Precomputing steps the
+same kernel as streaming, so both give bitwise the same commands.
 """
 
 from __future__ import annotations
@@ -25,7 +53,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Kernel"]
+__all__ = ["Kernel", "precompute", "playback", "loop_kernel"]
 
 
 @dataclass(frozen=True)
@@ -45,3 +73,44 @@ class Kernel:
     step: Any
     params: tuple
     initial_state: np.ndarray
+
+    def fresh_state(self) -> np.ndarray:
+        """A writable copy of the initial state."""
+        return self.initial_state.copy()
+
+
+def precompute(kernel: Kernel, reference: np.ndarray) -> np.ndarray:
+    """The commands of an open-loop controller kernel over a whole reference.
+
+    ``u[k] = kernel.step(r[k], nan, kernel.params, state)`` from a copy of the initial state,
+    in one compiled loop: bitwise what streaming the same controller gives.
+    """
+    from ._kernels.control import open_loop_run
+
+    r = np.ascontiguousarray(reference, dtype=np.float64)
+    u = np.empty(r.size)
+    open_loop_run(kernel.step, kernel.params, kernel.fresh_state(), r, u)
+    return u
+
+
+def playback(signal: np.ndarray) -> Kernel:
+    """A controller kernel that replays ``signal`` (``params = (empty theta, signal)``;
+    state: the sample counter)."""
+    from ._kernels.control import playback_step
+
+    return Kernel(playback_step, (np.zeros(0), np.ascontiguousarray(signal, dtype=np.float64)),
+                  np.zeros(1))
+
+
+def loop_kernel(controller: Any, reference: np.ndarray) -> Kernel:
+    """The kernel a loop runs for ``controller`` over the known ``reference``.
+
+    ``controller.kernel_for_reference(r)`` when the controller offers it; the playback of
+    :func:`precompute` for an ``open_loop`` controller; ``controller.kernel()`` otherwise.
+    """
+    special = getattr(controller, "kernel_for_reference", None)
+    if special is not None:
+        return special(reference)
+    if getattr(controller, "open_loop", False):
+        return playback(precompute(controller.kernel(), reference))
+    return controller.kernel()

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._kernels.control import mean_square_run
 from ._validation import as_int, as_signal, check_same_length
 from .errors import ValidationError
 
@@ -49,9 +50,13 @@ def _window_with_reference(e, reference, start: int, name: str) -> tuple[np.ndar
 
 
 def mse(e, start: int = 0) -> float:
-    """Mean squared error :math:`\\frac{1}{N'}\\sum_{k \\ge start} e(k)^2` (output unit squared)."""
+    """Mean squared error :math:`\\frac{1}{N'}\\sum_{k \\ge start} e(k)^2` (output unit squared).
+
+    Summed sequentially in k by :func:`hystcomp._kernels.control.mean_square_run`, the same
+    function as the batched tuning fitness (:func:`hystcomp.simulate.simulate_batch`).
+    """
     w = _window(e, start, "mse")
-    return float(np.mean(w * w))
+    return float(mean_square_run(w, 0))
 
 
 def rmse(e, start: int = 0) -> float:
@@ -72,7 +77,7 @@ def max_abs_error(e, start: int = 0) -> float:
 def nrmse_percent(e, reference, start: int = 0) -> float:
     """:math:`100\\,\\mathrm{RMSE} / (\\max y_d - \\min y_d)` in percent (window ``k >= start``)."""
     w, span = _window_with_reference(e, reference, start, "nrmse_percent")
-    return float(100.0 * np.sqrt(np.mean(w * w)) / span)
+    return float(100.0 * np.sqrt(mean_square_run(w, 0)) / span)
 
 
 def error_rate_percent(e, reference, start: int = 0) -> float:

@@ -1,4 +1,4 @@
-"""Closed-loop simulation of a controller and a plant, single and batched over PID gains.
+"""Closed-loop simulation of a controller and a plant, single and batched over parameter rows.
 
 Loop timing (the real-time convention)
 --------------------------------------
@@ -10,14 +10,24 @@ plant's measurement noise are added, and ``y(k)`` becomes the next ``y_meas``. T
 ``y`` is this measured output and ``e(k) = r(k) - y(k)`` is what the metrics see. With a static
 plant and its exact inverse as feedforward, the open-loop error is therefore at round-off.
 
-Engines
--------
-Built-in compiled plants (:class:`~hystcomp.plants.CompiledPlant`) with built-in controllers
-(:class:`~hystcomp.control.InverseFeedforward`, :class:`~hystcomp.control.PID`,
-:class:`~hystcomp.control.HybridController`) run in one compiled loop; the feedforward is open
-loop in ``r`` and is precomputed by the model's own kernel. Any other plant (``reset()``,
-``step(u) -> y``) or controller (``reset()``, ``step(r_k, y_k) -> u_k``) runs in a Python loop.
-Both engines give bitwise the same result for built-in objects.
+One loop, two engines
+---------------------
+The loop is one function, :func:`hystcomp._kernels.control.closed_loop_run`, over a plant kernel
+and a controller kernel (:mod:`hystcomp.contract`); it does not know which controller it runs.
+A plant and a controller that both offer ``kernel()`` run it compiled; the controller's kernel
+is specialised to the known reference (:func:`hystcomp.contract.loop_kernel`: an open-loop
+feedforward is precomputed once and replayed). Any other plant (``reset()``, ``step(u) -> y``)
+or controller (``reset()``, ``step(r_k, y_k) -> u_k``) runs the same function interpreted
+(``engine="python"``), over adapters of their ``step`` methods. Both engines give bitwise the
+same result for built-in objects.
+
+Sample time
+-----------
+The plant owns it (``plant.sample_time``); a controller (``controller.sample_time``), a
+reference object (``t[1] - t[0]``) or a ``sample_time`` argument that disagrees with it (relative
+difference above 1e-9) is refused with both values. A rate-independent plant
+(``sample_time = None``) takes the first one given of: the ``sample_time`` argument, the
+controller's, the reference's.
 
 Divergence
 ----------
@@ -38,15 +48,16 @@ import numpy as np
 
 from ._kernels import control as _kc
 from ._validation import as_float, as_int, as_matrix, as_signal
-from .control import PID, HybridController, InverseFeedforward
+from .contract import loop_kernel
 from .errors import ShapeError, ValidationError
 from .metrics import tracking_metrics
-from .plants.base import CompiledPlant
 
-__all__ = ["SimulationResult", "BatchSimulationResult", "simulate", "simulate_gains"]
+__all__ = ["SimulationResult", "BatchSimulationResult", "simulate", "simulate_batch"]
 
 _ENGINES = ("auto", "compiled", "python")
 _METRIC_NAMES = ("error_rate_percent", "mse", "rmse", "mae", "max_abs_error", "nrmse_percent")
+#: Relative difference up to which two sample times are the same.
+_TS_RTOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -61,7 +72,8 @@ class SimulationResult:
         Desired output ``r``, controller command ``u``, measured output ``y`` and tracking
         error ``e = r - y``. NaN after a divergence.
     metrics : dict
-        :func:`hystcomp.metrics.tracking_metrics` over ``k >= start`` (``inf`` if diverged).
+        :func:`hystcomp.metrics.tracking_metrics` over ``k >= start`` (``inf`` if diverged);
+        its ``mse`` is the same function as the batched tuning fitness.
     sample_time : float
     start : int
         First sample of the evaluation window.
@@ -107,12 +119,14 @@ class SimulationResult:
 
 @dataclass(frozen=True)
 class BatchSimulationResult:
-    """Many PID gain sets on the same plant, reference and disturbance.
+    """Many controller parameter rows on the same plant, reference and disturbance.
 
     Attributes
     ----------
-    gains : ndarray, shape (m, 3)
-        ``[kp, ki, kd]`` per particle.
+    params : ndarray, shape (m, d)
+        One row per particle, ordered as ``tunable``.
+    tunable : tuple of str
+        The controller's tunable parameter names (``("kp", "ki", "kd")`` for PID and hybrid).
     mse : ndarray, shape (m,)
         Mean squared tracking error over ``k >= start`` (output unit squared), summed
         sequentially in k; ``inf`` for a diverged particle. This is the tuning fitness.
@@ -124,44 +138,52 @@ class BatchSimulationResult:
         samples past ``n_completed`` are NaN.
     """
 
-    gains: np.ndarray
+    params: np.ndarray
+    tunable: tuple
     mse: np.ndarray
     diverged: np.ndarray
     n_completed: np.ndarray
     u: np.ndarray | None = field(default=None)
     y: np.ndarray | None = field(default=None)
 
+    @property
+    def gains(self) -> np.ndarray:
+        """:attr:`params` (the PID gains ``[kp, ki, kd]`` per row for PID and hybrid)."""
+        return self.params
+
 
 # -- inputs ---------------------------------------------------------------------------------
-def _controller_sample_time(controller) -> float | None:
-    if isinstance(controller, PID):
-        return controller.sample_time
-    if isinstance(controller, HybridController):
-        return controller.pid.sample_time
-    return None
-
-
-def _reference(reference, sample_time, controller, owner: str) -> tuple[np.ndarray, float]:
-    """``(r, Ts)`` from an array (+ sample_time or the controller's) or an object with t/values."""
+def _reference(reference, owner: str) -> tuple[np.ndarray, float | None]:
+    """``(r, Ts or None)`` from an array or an object with ``t`` and ``values``."""
     if hasattr(reference, "values") and hasattr(reference, "t"):
         r = as_signal(reference.values, "reference.values", owner)
         t = as_signal(reference.t, "reference.t", owner)
         if t.size != r.size:
             raise ShapeError(f"reference.t and reference.values of {owner} must have the same "
                              f"length; got {t.size} and {r.size}")
-        if sample_time is None:
-            if r.size < 2:
-                raise ValidationError(f"reference of {owner} needs at least 2 samples to infer "
-                                      "sample_time from reference.t; pass sample_time")
-            sample_time = float(t[1] - t[0])
-        return r, as_float(sample_time, "sample_time", owner, low=0.0, low_open=True)
-    r = as_signal(reference, "reference", owner)
-    if sample_time is None:
-        sample_time = _controller_sample_time(controller)
-        if sample_time is None:
-            raise ValidationError(f"sample_time of {owner} is required when reference is an "
-                                  "array and the controller has no PID sample_time; got None")
-    return r, as_float(sample_time, "sample_time", owner, low=0.0, low_open=True)
+        return r, float(t[1] - t[0]) if r.size >= 2 else None
+    return as_signal(reference, "reference", owner), None
+
+
+def _sample_time(plant, controller, ref_ts, sample_time, owner: str) -> float:
+    """The loop's sample time: the plant's, checked against every other source given."""
+    given = [("sample_time of the plant", getattr(plant, "sample_time", None)),
+             ("the sample_time argument", sample_time),
+             (f"sample_time of the controller ({type(controller).__name__})",
+              getattr(controller, "sample_time", None)),
+             ("the reference's time step t[1] - t[0]", ref_ts)]
+    given = [(label, v) for label, v in given if v is not None]
+    if not given:
+        raise ValidationError(f"sample_time of {owner} is required when the plant, the "
+                              "controller and the reference have none; got None")
+    label0, ts = given[0]
+    ts = as_float(ts, "sample_time", owner, low=0.0, low_open=True)
+    for label, v in given[1:]:
+        v = as_float(v, "sample_time", owner, low=0.0, low_open=True)
+        if not math.isclose(v, ts, rel_tol=_TS_RTOL):
+            raise ValidationError(f"sample_time mismatch in {owner}: {label} is {v!r} s but "
+                                  f"{label0} is {ts!r} s; build both for the same sample time")
+    return ts
 
 
 def _disturbance(disturbance, n: int, owner: str) -> tuple[np.ndarray, np.ndarray]:
@@ -184,12 +206,33 @@ def _disturbance(disturbance, n: int, owner: str) -> tuple[np.ndarray, np.ndarra
     return (d, zeros) if entry == "input" else (zeros, d)
 
 
-def _common(plant, reference, sample_time, controller, disturbance, initial_measurement,
-            divergence_bound, start, owner):
-    if not (callable(getattr(plant, "reset", None)) and callable(getattr(plant, "step", None))):
-        raise TypeError(f"plant of {owner} must have reset() and step(u); got "
+def _has(obj, *methods: str) -> bool:
+    return all(callable(getattr(obj, m, None)) for m in methods)
+
+
+@dataclass(frozen=True)
+class _Loop:
+    """The checked inputs of one loop."""
+
+    r: np.ndarray
+    ts: float
+    d_in: np.ndarray
+    d_out: np.ndarray
+    y0: float
+    bound: float
+    start: int
+
+
+def _common(plant, controller, reference, sample_time, disturbance, initial_measurement,
+            divergence_bound, start, owner) -> _Loop:
+    if not _has(plant, "kernel") and not _has(plant, "reset", "step"):
+        raise TypeError(f"plant of {owner} must have reset() and step(u), or kernel(); got "
                         f"{type(plant).__name__}")
-    r, ts = _reference(reference, sample_time, controller, owner)
+    if not _has(controller, "kernel") and not _has(controller, "reset", "step"):
+        raise TypeError(f"controller of {owner} must have reset() and step(reference_k, "
+                        f"measurement_k), or kernel(); got {type(controller).__name__}")
+    r, ref_ts = _reference(reference, owner)
+    ts = _sample_time(plant, controller, ref_ts, sample_time, owner)
     d_in, d_out = _disturbance(disturbance, r.size, owner)
     y0 = float(r[0]) if initial_measurement is None else as_float(
         initial_measurement, "initial_measurement", owner)
@@ -198,21 +241,39 @@ def _common(plant, reference, sample_time, controller, disturbance, initial_meas
     else:
         bound = as_float(divergence_bound, "divergence_bound", owner, low=0.0, low_open=True)
     k0 = as_int(start, "start", owner, low=0, high=r.size - 1)
-    return r, ts, d_in, d_out, y0, bound, k0
+    return _Loop(r, ts, d_in, d_out, y0, bound, k0)
 
 
-def _loop_spec(controller, r: np.ndarray):
-    """``(ff, has_pid, params, pid_state)`` of a built-in controller for the compiled loop."""
-    if isinstance(controller, InverseFeedforward):
-        return controller.signal(r), False, np.zeros(_kc.PID_NPARAMS), np.zeros(_kc.PID_NSTATE)
-    if isinstance(controller, PID):
-        return np.zeros(r.size), True, controller._params.copy(), np.zeros(_kc.PID_NSTATE)
-    return (controller.feedforward.signal(r), True, controller._params.copy(),
-            np.zeros(_kc.PID_NSTATE))
+def _noise(plant, n: int) -> np.ndarray:
+    draw = getattr(plant, "measurement_noise", None)
+    return np.zeros(n) if draw is None else draw(n)
 
 
-def _is_builtin(controller) -> bool:
-    return isinstance(controller, (InverseFeedforward, PID, HybridController))
+def _python_run(plant, controller, lp: _Loop, u: np.ndarray, y: np.ndarray) -> int:
+    """The loop function interpreted, over adapters of ``plant.step`` / ``controller.step``."""
+    plant_step, ctrl_step = plant.step, controller.step
+
+    def plant_adapter(uk, params, state):
+        return float(plant_step(uk))
+
+    def ctrl_adapter(rk, yk, params, state):
+        return float(ctrl_step(rk, yk))
+
+    return _kc.closed_loop_run.py_func(plant_adapter, None, None, ctrl_adapter, None, None,
+                                       lp.r, lp.d_in, lp.d_out, np.zeros(lp.r.size), lp.y0,
+                                       lp.bound, u, y)
+
+
+def _engine(engine: str, plant, controller, owner: str) -> bool:
+    """Whether the loop runs compiled."""
+    if engine not in _ENGINES:
+        raise ValidationError(f"engine of {owner} must be one of {_ENGINES}; got {engine!r}")
+    compiled = _has(plant, "kernel") and _has(controller, "kernel")
+    if engine == "compiled" and not compiled:
+        raise ValidationError(f"engine='compiled' of {owner} needs a plant and a controller "
+                              f"with kernel() (e.g. a CompiledPlant); got {type(plant).__name__}"
+                              f" and {type(controller).__name__}")
+    return compiled and engine != "python"
 
 
 # -- single run -----------------------------------------------------------------------------
@@ -224,16 +285,20 @@ def simulate(plant, controller, reference, disturbance=None, *, sample_time: flo
     Parameters
     ----------
     plant : Plant
-        Anything with ``reset()`` and ``step(u) -> y``; a :class:`CompiledPlant` runs compiled.
-    controller : InverseFeedforward, PID, HybridController, or any object with ``reset()`` and
-        ``step(reference_k, measurement_k) -> u_k``.
+        Anything with ``reset()`` and ``step(u) -> y``; a plant with ``kernel()`` (every
+        :class:`~hystcomp.plants.CompiledPlant`) runs compiled.
+    controller : controller
+        Anything with ``kernel()`` (:class:`~hystcomp.control.InverseFeedforward`,
+        :class:`~hystcomp.control.PID`, :class:`~hystcomp.control.HybridController`, your own)
+        or with ``reset()`` and ``step(reference_k, measurement_k) -> u_k``.
     reference : array_like or object with ``.t`` and ``.values``
-        Desired output ``r(k)``. For an array, ``sample_time`` (or the controller's PID sample
-        time) gives ``t = k * Ts``; for an object, ``Ts = t[1] - t[0]`` unless given.
+        Desired output ``r(k)``, ``t = k * Ts``.
     disturbance : array_like or object with ``.values`` and ``.entry``, optional
         An array is added to the plant output; an object with ``entry == "input"`` is added to
         the plant input instead. Same length as the reference.
     sample_time : float, optional
+        Needed only when neither the plant, the controller nor the reference has one; else it
+        must agree with them.
     initial_measurement : float, optional
         ``y_meas`` before the first sample; default ``r(0)``.
     start : int, default 0
@@ -253,147 +318,132 @@ def simulate(plant, controller, reference, disturbance=None, *, sample_time: flo
     engine works on copies).
     """
     owner = "simulate"
-    if engine not in _ENGINES:
-        raise ValidationError(f"engine of simulate must be one of {_ENGINES}; got {engine!r}")
-    if not (callable(getattr(controller, "reset", None))
-            and callable(getattr(controller, "step", None))):
-        raise TypeError("controller of simulate must have reset() and step(reference_k, "
-                        f"measurement_k); got {type(controller).__name__}")
-    r, ts, d_in, d_out, y0, bound, k0 = _common(plant, reference, sample_time, controller,
-                                                disturbance, initial_measurement,
-                                                divergence_bound, start, owner)
-    compiled = isinstance(plant, CompiledPlant) and _is_builtin(controller)
-    if engine == "compiled" and not compiled:
-        raise ValidationError("engine='compiled' of simulate needs a CompiledPlant and a built-in "
-                              f"controller; got {type(plant).__name__} and "
-                              f"{type(controller).__name__}")
-    if engine == "python":
-        compiled = False
-    plant.reset()
-    controller.reset()
-    n = r.size
+    compiled = _engine(engine, plant, controller, owner)
+    lp = _common(plant, controller, reference, sample_time, disturbance, initial_measurement,
+                 divergence_bound, start, owner)
+    for obj in (plant, controller):
+        if _has(obj, "reset"):
+            obj.reset()
+    n = lp.r.size
     u = np.full(n, np.nan)
     y = np.full(n, np.nan)
     if compiled:
-        kern = plant.kernel()
-        ff, has_pid, params, pid_state = _loop_spec(controller, r)
-        done = _kc.closed_loop_run(kern.step, kern.params, kern.initial_state.copy(), r, ff,
-                                   d_in, d_out, plant.measurement_noise(n), y0, has_pid, params,
-                                   pid_state, bound, u, y)
+        pk = plant.kernel()
+        ck = loop_kernel(controller, lp.r)
+        done = _kc.closed_loop_run(pk.step, pk.params, pk.fresh_state(), ck.step, ck.params,
+                                   ck.fresh_state(), lp.r, lp.d_in, lp.d_out, _noise(plant, n),
+                                   lp.y0, lp.bound, u, y)
     else:
-        done = _python_loop(plant, controller, r, d_in, d_out, y0, bound, u, y)
+        done = _python_run(plant, controller, lp, u, y)
     diverged = done < n
-    e = r - y
+    e = lp.r - y
     if diverged:
         metrics = {name: np.inf for name in _METRIC_NAMES}
     else:
-        metrics = tracking_metrics(e, r, k0)
+        metrics = tracking_metrics(e, lp.r, lp.start)
     return SimulationResult(
-        t=np.arange(n) * ts, reference=r, u=u, y=y, e=e, metrics=metrics, sample_time=ts,
-        start=k0, input_disturbance=d_in, output_disturbance=d_out, diverged=bool(diverged),
-        n_completed=int(done), engine="compiled" if compiled else "python",
+        t=np.arange(n) * lp.ts, reference=lp.r, u=u, y=y, e=e, metrics=metrics,
+        sample_time=lp.ts, start=lp.start, input_disturbance=lp.d_in,
+        output_disturbance=lp.d_out, diverged=bool(diverged), n_completed=int(done),
+        engine="compiled" if compiled else "python",
         input_unit=getattr(plant, "input_unit", ""), output_unit=getattr(plant, "output_unit", ""))
 
 
-def _python_loop(plant, controller, r, d_in, d_out, y0, bound, u, y) -> int:
-    """The loop of the module docstring over ``controller.step`` and ``plant.step``."""
-    ym = y0
-    for k in range(r.size):
-        uk = float(controller.step(r[k], ym))
-        yk = float(plant.step(uk + d_in[k])) + d_out[k]
-        u[k] = uk
-        y[k] = yk
-        if not (math.isfinite(uk) and math.isfinite(yk) and abs(yk) <= bound):
-            return k
-        ym = yk
-    return r.size
-
-
-# -- batched over gains ---------------------------------------------------------------------
-def _gains(gains, owner: str) -> np.ndarray:
-    return as_matrix(gains, "gains", owner, columns=3, allow_row=True,
-                     shape_rule="(m, 3) with m >= 1 ([kp, ki, kd] rows)")
-
-
-def simulate_gains(plant, controller: PID | HybridController, reference, gains,
-                   disturbance=None, *, sample_time: float | None = None,
-                   initial_measurement: float | None = None, start: int = 0,
-                   divergence_bound: float | None = None,
+# -- batched over parameter rows --------------------------------------------------------------
+def simulate_batch(plant, controller, reference, params, disturbance=None, *,
+                   sample_time: float | None = None, initial_measurement: float | None = None,
+                   start: int = 0, divergence_bound: float | None = None,
                    return_signals: bool = False) -> BatchSimulationResult:
-    """Simulate ``m`` PID gain sets (rows of ``gains``) in one compiled call.
+    """Simulate ``m`` rows of the controller's tunable parameters in one compiled call.
 
-    Each particle is exactly ``simulate(plant, controller.with_gains(*gains[j]), reference,
-    disturbance, ...)`` (bitwise the same u and y), with the plant's measurement noise drawn
-    once and shared by all particles (common random numbers). Particles share no writable
-    state, so a diverging one (flagged, ``mse = inf``) cannot affect the others. Compiled runs
-    split the particles into ``min(m, os.cpu_count())`` contiguous chunks, each one compiled
-    call in its own thread (the kernels release the GIL).
+    Each row is exactly ``simulate(plant, controller.with_params(params[j]), reference,
+    disturbance, ...)`` (bitwise the same u and y), with the plant's measurement noise shared
+    by all rows (common random numbers): drawn once for a compiled run; for a Python run the
+    plant's generator ``plant.rng`` (when it has one) is rewound before every row. Rows share no
+    writable state, so a diverging one (flagged, ``mse = inf``) cannot affect the others.
+    Compiled runs split the rows into ``min(m, os.cpu_count())`` contiguous chunks, each one
+    compiled call in its own thread (the kernels release the GIL).
 
     Parameters
     ----------
     plant : Plant
-        A :class:`CompiledPlant` runs compiled; any other plant runs one Python loop per
-        particle (same results, much slower).
-    controller : PID or HybridController
-        The template: form, limits, anti-windup and (hybrid) feedforward; its gains are ignored.
+        A plant with ``kernel()`` runs compiled (with a controller that has one); any other
+        plant runs one Python loop per row (same results, much slower).
+    controller : controller
+        The template: everything but its tunable parameters (``controller.tunable``, e.g.
+        ``("kp", "ki", "kd")``), whose values are ignored. Python-only controllers need
+        ``tunable`` and ``with_params(theta)``.
     reference, disturbance, sample_time, initial_measurement, start, divergence_bound
         As in :func:`simulate`; the MSE window is ``k >= start``.
-    gains : array_like, shape (m, 3)
-        ``[kp, ki, kd]`` per particle (a single row of 3 is accepted).
+    params : array_like, shape (m, d)
+        One row per particle, ordered as ``controller.tunable`` (a single row is accepted).
     return_signals : bool, default False
-        Also return ``u`` and ``y`` of every particle, shape ``(m, N)``.
+        Also return ``u`` and ``y`` of every row, shape ``(m, N)``.
 
     Returns
     -------
     BatchSimulationResult
+        ``mse`` is :func:`hystcomp.metrics.mse`, the same function as the metric
+        :func:`simulate` reports.
     """
-    owner = "simulate_gains"
-    if not isinstance(controller, (PID, HybridController)):
-        raise TypeError("controller of simulate_gains must be a PID or HybridController "
-                        f"template; got {type(controller).__name__}")
-    g = _gains(gains, owner)
-    r, ts, d_in, d_out, y0, bound, k0 = _common(plant, reference, sample_time, controller,
-                                                disturbance, initial_measurement,
-                                                divergence_bound, start, owner)
-    m, n = g.shape[0], r.size
-    ff, _, template, _ = _loop_spec(controller, r)
-    params = np.repeat(template[None, :], m, axis=0)
-    params[:, :3] = g
-    pid_states = np.zeros((m, _kc.PID_NSTATE))
-    n_done = np.empty(m, dtype=np.int64)
-    u = y = None
-    if isinstance(plant, CompiledPlant):
-        plant.reset()
-        kern = plant.kernel()
-        states = np.repeat(kern.initial_state[None, :], m, axis=0)
-        noise = plant.measurement_noise(n)
-        common = (kern.step, kern.params)
-        loop_in = (r, ff, d_in, d_out, noise, y0)
-        if return_signals:
-            u = np.full((m, n), np.nan)
-            y = np.full((m, n), np.nan)
-            _in_threads(m, lambda a, b: _kc.batch_signals_run(
-                *common, states[a:b], *loop_in, params[a:b], pid_states[a:b], bound, u[a:b],
-                y[a:b], n_done[a:b]))
-            mse = np.array([_kc.mean_squared_error_run(r, y[j], k0) if n_done[j] == n
-                            else np.inf for j in range(m)])
-        else:
-            mse = np.empty(m)
-            _in_threads(m, lambda a, b: _kc.batch_mse_run(
-                *common, states[a:b], *loop_in, params[a:b], pid_states[a:b], bound, k0,
-                mse[a:b], n_done[a:b]))
+    owner = "simulate_batch"
+    tunable = tuple(getattr(controller, "tunable", ()))
+    if not tunable:
+        raise TypeError(f"controller of {owner} must have tunable parameters "
+                        f"(controller.tunable); {type(controller).__name__} has none")
+    theta = as_matrix(params, "params", owner, columns=len(tunable), allow_row=True,
+                      shape_rule=f"(m, {len(tunable)}) with m >= 1 (rows over {tunable})")
+    lp = _common(plant, controller, reference, sample_time, disturbance, initial_measurement,
+                 divergence_bound, start, owner)
+    m, n = theta.shape[0], lp.r.size
+    if _engine("auto", plant, controller, owner):
+        mse, n_done, u, y = _batch_compiled(plant, controller, lp, theta, return_signals)
     else:
-        runs = [simulate(plant, _with_gains(controller, row), r, disturbance, sample_time=ts,
-                         initial_measurement=y0, start=k0, divergence_bound=bound)
-                for row in g]
-        n_done[:] = [run.n_completed for run in runs]
-        mse = np.array([_kc.mean_squared_error_run(r, run.y, k0) if not run.diverged
-                        else np.inf for run in runs])
-        if return_signals:
-            u = np.array([run.u for run in runs])
-            y = np.array([run.y for run in runs])
-    return BatchSimulationResult(gains=g, mse=mse, diverged=n_done < n, n_completed=n_done,
-                                 u=u, y=y)
+        mse, n_done, u, y = _batch_python(plant, controller, lp, theta, return_signals,
+                                          disturbance)
+    return BatchSimulationResult(params=theta, tunable=tunable, mse=mse, diverged=n_done < n,
+                                 n_completed=n_done, u=u, y=y)
+
+
+def _batch_compiled(plant, controller, lp: _Loop, theta: np.ndarray, keep: bool):
+    m, n = theta.shape[0], lp.r.size
+    plant.reset()
+    pk = plant.kernel()
+    ck = loop_kernel(controller, lp.r)
+    plant_states = np.repeat(pk.initial_state[None, :], m, axis=0)
+    ctrl_states = np.repeat(ck.initial_state[None, :], m, axis=0)
+    noise = _noise(plant, n)
+    mse = np.empty(m)
+    n_done = np.empty(m, dtype=np.int64)
+    u = np.full((m, n), np.nan) if keep else None
+    y = np.full((m, n), np.nan) if keep else None
+
+    def chunk(a: int, b: int) -> None:
+        uu, yy = (u[a:b], y[a:b]) if keep else (np.empty((1, n)), np.empty((1, n)))
+        _kc.batch_run(pk.step, pk.params, plant_states[a:b], ck.step, ck.params[1], theta[a:b],
+                      ctrl_states[a:b], lp.r, lp.d_in, lp.d_out, noise, lp.y0, lp.bound,
+                      lp.start, mse[a:b], n_done[a:b], uu, yy, keep)
+
+    _in_threads(m, chunk)
+    return mse, n_done, u, y
+
+
+def _batch_python(plant, controller, lp: _Loop, theta: np.ndarray, keep: bool, disturbance):
+    rng = getattr(plant, "rng", None)
+    rewind = rng.bit_generator.state if isinstance(rng, np.random.Generator) else None
+    runs = []
+    for row in theta:
+        if rewind is not None:
+            rng.bit_generator.state = rewind
+        runs.append(simulate(plant, controller.with_params(row), lp.r, disturbance,
+                             sample_time=lp.ts,
+                             initial_measurement=lp.y0, start=lp.start,
+                             divergence_bound=lp.bound, engine="python"))
+    n_done = np.array([run.n_completed for run in runs], dtype=np.int64)
+    mse = np.array([run.metrics["mse"] for run in runs])
+    u = np.array([run.u for run in runs]) if keep else None
+    y = np.array([run.y for run in runs]) if keep else None
+    return mse, n_done, u, y
 
 
 def _in_threads(m: int, run_chunk) -> None:
@@ -406,7 +456,3 @@ def _in_threads(m: int, run_chunk) -> None:
     with ThreadPoolExecutor(n_chunks) as pool:
         for f in [pool.submit(run_chunk, int(a), int(b)) for a, b in zip(edges, edges[1:])]:
             f.result()
-
-
-def _with_gains(controller: PID | HybridController, row: np.ndarray):
-    return controller.with_gains(float(row[0]), float(row[1]), float(row[2]))

@@ -1,75 +1,79 @@
-"""Controller kernels and the compiled closed loop (THEORY.md section 5).
+"""Controller kernels, their compositions and the compiled closed loop (THEORY.md section 5).
 
-PID parameter vector ``p`` (float64, length :data:`PID_NPARAMS`)::
+Every controller kernel has the signature ``step(r, y, params, state) -> u`` with
+``params = (theta, fixed)`` (see :mod:`hystcomp.contract`).
 
-    p[0] kp   p[1] ki   p[2] kd   p[3] Ts   p[4] u_min   p[5] u_max
-    p[6] form (0 positional, 1 incremental)
-    p[7] anti-windup (0 none, 1 conditional integration, 2 back-calculation)
-    p[8] Ts / T_t (back-calculation gain; 0 otherwise)
+PID (:func:`pid_step`): ``theta = [kp, ki, kd]`` and ``fixed`` a float64 vector of length
+:data:`PID_NFIXED`::
 
-PID state ``s`` (float64, length :data:`PID_NSTATE`)::
+    fixed[0] Ts   fixed[1] u_min   fixed[2] u_max
+    fixed[3] form (0 positional, 1 incremental)
+    fixed[4] anti-windup (0 none, 1 conditional integration, 2 back-calculation)
+    fixed[5] Ts / T_t (back-calculation gain; 0 otherwise)
+
+PID state (length :data:`PID_NSTATE`)::
 
     s[0] integral term I = Ki Ts sum e (positional) / previous PID output (incremental)
     s[1] e(k-1)   s[2] e(k-2)
 
-The command is ``u = sat(ff + u_PID)`` with ``ff`` the feedforward (0 for a plain PID): the
-saturation and the anti-windup act on the total command, as in the hybrid structure
-u = sat(PI^-1[yd] + u_PID) of Zhou et al. 2016, Fig. 5.
+Compositions are made by factories that close over the component step functions
+(:func:`open_loop_kernel`, :func:`feedforward_plus_pid`), so the parameters of a composed kernel
+hold only arrays and numbers: numba types such a tuple in C when the step is called from Python
+(a step function inside the tuple would cost ~100 µs of typing per call). Each factory is
+memoised on its component, so a composition compiles once per process.
 
 No fastmath here: the streaming step and every compiled loop must agree bitwise.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numba as nb
 import numpy as np
 
-from .operators import play_sum_run, stop_sum_run
+from .plants import saturate
 
-PID_NPARAMS = 9
+PID_NFIXED = 6
 PID_NSTATE = 3
-FF_PLAY = 0
-FF_STOP = 1
 
 
 @nb.njit(cache=True)
-def _sat(v, lo, hi):
-    return min(hi, max(lo, v))
+def pid_core(e, ff, theta, fixed, s):
+    """One PID sample on the error ``e``; returns the saturated total command sat(ff + u_PID).
 
-
-@nb.njit(cache=True)
-def pid_step(e, ff, p, s):
-    """One PID sample; returns the saturated total command sat(ff + u_PID). ``s`` in place."""
-    kp = p[0]
-    ki_ts = p[1] * p[3]
-    kd_ts = p[2] / p[3]
-    lo = p[4]
-    hi = p[5]
-    aw = p[7]
+    The saturation and the anti-windup act on the total command ``ff + u_PID`` (``ff`` is the
+    feedforward, 0 for a plain PID). ``s`` is updated in place.
+    """
+    kp = theta[0]
+    ki_ts = theta[1] * fixed[0]
+    kd_ts = theta[2] / fixed[0]
+    lo = fixed[1]
+    hi = fixed[2]
+    aw = fixed[4]
     e1 = s[1]
-    if p[6] == 0.0:
+    if fixed[3] == 0.0:
         # positional: u = Kp e + Ki Ts sum_{j<=k} e(j) + Kd/Ts (e - e(k-1))
         d = kd_ts * (e - e1)
         integ = s[0] + ki_ts * e
         v = ff + kp * e + integ + d
-        u = _sat(v, lo, hi)
+        u = saturate(v, lo, hi)
         if aw == 1.0:
             # conditional integration: freeze I when saturated and the increment pushes further
             if (v > hi and ki_ts * e > 0.0) or (v < lo and ki_ts * e < 0.0):
                 integ = s[0]
-                u = _sat(ff + kp * e + integ + d, lo, hi)
+                u = saturate(ff + kp * e + integ + d, lo, hi)
         elif aw == 2.0:
             # back-calculation: I <- I + Ts (Ki e + (u_sat - v) / T_t)
-            integ = integ + p[8] * (u - v)
+            integ = integ + fixed[5] * (u - v)
         s[0] = integ
     else:
         # incremental: du = Kp (e - e1) + Ki Ts e + Kd/Ts (e - 2 e1 + e2); u_PID = u_PID(k-1) + du
         du = kp * (e - e1) + ki_ts * e + kd_ts * (e - 2.0 * e1 + s[2])
         upid = s[0] + du
         v = ff + upid
-        u = _sat(v, lo, hi)
+        u = saturate(v, lo, hi)
         if aw != 0.0:
             # store the saturated command (its PID part), so nothing winds up
             upid = u - ff
@@ -80,25 +84,58 @@ def pid_step(e, ff, p, s):
 
 
 @nb.njit(cache=True)
-def feedforward_step(r, kind, thresholds, weights, fp, ops, x1, y1):
-    """One sample of the inverse model through the model's own sum kernel.
-
-    ``fp = [linear, offset, last_input]`` (``last_input`` used and updated by the stop form),
-    ``ops`` the operator state, ``x1``/``y1`` one-element work arrays.
-    """
-    x1[0] = r
-    if kind == FF_STOP:
-        fp[2] = stop_sum_run(x1, fp[2], thresholds, weights, fp[0], fp[1], ops, y1)
-    else:
-        play_sum_run(x1, thresholds, weights, fp[0], fp[1], ops, y1)
-    return y1[0]
+def pid_step(r, y, params, state):
+    """PID controller kernel: sat(u_PID(r - y)); ``params = (theta, fixed)``."""
+    theta, fixed = params
+    return pid_core(r - y, 0.0, theta, fixed, state)
 
 
 @nb.njit(cache=True)
-def hybrid_step(r, y, kind, thresholds, weights, fp, ops, x1, y1, p, s):
-    """Streaming hybrid controller: sat(PI^-1[r](k) + u_PID(r - y))."""
-    ff = feedforward_step(r, kind, thresholds, weights, fp, ops, x1, y1)
-    return pid_step(r - y, ff, p, s)
+def playback_step(r, y, params, state):
+    """Replay a precomputed command: ``u(k) = signal[k]``; ``params = (theta, signal)``.
+
+    ``state = [k]`` counts the samples; past the end of the signal the command is NaN (a loop
+    stops there as diverged).
+    """
+    signal = params[1]
+    k = int(state[0])
+    state[0] = k + 1
+    if k >= signal.size:
+        return np.nan
+    return signal[k]
+
+
+@functools.cache
+def open_loop_kernel(model_step):
+    """Controller kernel ``u = model(r)`` over a model kernel; ``params = (theta, model_params)``.
+
+    The measurement ``y`` is ignored (open loop); the state is the model's state.
+    """
+
+    @nb.njit(cache=False)
+    def open_loop_step(r, y, params, state):
+        return model_step(r, params[1], state)
+
+    return open_loop_step
+
+
+@functools.cache
+def feedforward_plus_pid(feedforward_step):
+    """Controller kernel ``u = sat(ff(r, y) + u_PID(r - y))`` over a feedforward kernel.
+
+    ``params = (theta, (ff_params, pid_fixed, n_ff))`` with ``theta`` the PID gains;
+    ``state = [feedforward state (n_ff), PID state]``. The saturation and the PID's
+    anti-windup act on the total command (Zhou et al. 2016, Fig. 5).
+    """
+
+    @nb.njit(cache=False)
+    def hybrid_step(r, y, params, state):
+        theta, fixed = params
+        ff_params, pid_fixed, n_ff = fixed
+        ff = feedforward_step(r, y, ff_params, state[:n_ff])
+        return pid_core(r - y, ff, theta, pid_fixed, state[n_ff:])
+
+    return hybrid_step
 
 
 @nb.njit(cache=True)
@@ -106,26 +143,33 @@ def _diverged(u, y, bound):
     return not (math.isfinite(u) and math.isfinite(y) and abs(y) <= bound)
 
 
-# Kernels that take the plant's step *function* as an argument cannot be found in numba's cache
-# (it would recompile and write a new cache file on every run), so they are compiled per process.
-# They release the GIL: simulate_gains runs chunks of particles in threads. (numba's prange
+@nb.njit(cache=True)
+def mean_square_run(e, start):
+    """(1/(N - start)) sum_{k >= start} e(k)^2, summed sequentially in k."""
+    acc = 0.0
+    for k in range(start, e.size):
+        acc += e[k] * e[k]
+    return acc / (e.size - start)
+
+
+# Kernels that take step *functions* as arguments cannot be found in numba's cache (it would
+# recompile and write a new cache file on every run), so they are compiled per process.
+# They release the GIL: simulate_batch runs chunks of parameter rows in threads. (numba's prange
 # cannot take the nested parameter tuples of composite plants such as MSMAActuator.)
 @nb.njit(cache=False, nogil=True)
-def closed_loop_run(plant_step, plant_params, plant_state, r, ff, d_in, d_out, noise, y_init,
-                    has_pid, p, s, bound, u_out, y_out):
+def closed_loop_run(plant_step, plant_params, plant_state, ctrl_step, ctrl_params, ctrl_state,
+                    r, d_in, d_out, noise, y_init, bound, u_out, y_out):
     """The loop of :func:`hystcomp.simulate.simulate`; returns the number of samples completed.
 
-    At sample k: u(k) = sat(ff(k) + PID(r(k) - y_meas)) (or ff(k) without PID), then
+    At sample k: u(k) = controller(r(k), y_meas), then
     y(k) = (plant(u(k) + d_in(k)) + noise(k)) + d_out(k), and y_meas <- y(k). Stops at the first
     non-finite u, y or |y| > bound and returns that sample's index (u_out, y_out hold it).
+    The Python engine runs this same function (``closed_loop_run.py_func``) over adapters of
+    ``plant.step`` / ``controller.step``.
     """
     ym = y_init
     for k in range(r.size):
-        if has_pid:
-            u = pid_step(r[k] - ym, ff[k], p, s)
-        else:
-            u = ff[k]
-        # (plant + noise) + d_out: the order of plant.step(u) + d_out in the Python loop
+        u = ctrl_step(r[k], ym, ctrl_params, ctrl_state)
         y = plant_step(u + d_in[k], plant_params, plant_state) + noise[k] + d_out[k]
         u_out[k] = u
         y_out[k] = y
@@ -135,40 +179,37 @@ def closed_loop_run(plant_step, plant_params, plant_state, r, ff, d_in, d_out, n
     return r.size
 
 
-@nb.njit(cache=True)
-def mean_squared_error_run(r, y, start):
-    """(1/(N - start)) sum_{k >= start} (r(k) - y(k))^2, summed sequentially in k."""
-    acc = 0.0
-    for k in range(start, r.size):
-        e = r[k] - y[k]
-        acc += e * e
-    return acc / (r.size - start)
+@nb.njit(cache=False)
+def open_loop_run(ctrl_step, ctrl_params, ctrl_state, r, u_out):
+    """u_out[k] = ctrl_step(r[k], nan, ...) for every k: an open-loop controller's command."""
+    for k in range(r.size):
+        u_out[k] = ctrl_step(r[k], np.nan, ctrl_params, ctrl_state)
 
 
 @nb.njit(cache=False, nogil=True)
-def batch_mse_run(plant_step, plant_params, states, r, ff, d_in, d_out, noise, y_init, params,
-                  pid_states, bound, start, mse, n_done):
-    """Per particle j: the closed loop with PID parameters ``params[j]``; MSE over k >= start.
+def batch_run(plant_step, plant_params, plant_states, ctrl_step, ctrl_fixed, thetas,
+              ctrl_states, r, d_in, d_out, noise, y_init, bound, start, mse, n_done, u_out,
+              y_out, keep):
+    """Per row j: :func:`closed_loop_run` with controller parameters ``(thetas[j], ctrl_fixed)``.
 
-    Each particle runs :func:`closed_loop_run` on its own state rows, so it equals a separate
-    simulation bitwise. A diverging particle stops there, gets ``mse = inf`` and records the
-    sample where it stopped in ``n_done``; particles share nothing writable.
+    Each row runs on its own state rows, so it equals a separate simulation bitwise; rows share
+    nothing writable. ``mse[j]`` is :func:`mean_square_run` of ``r - y`` over k >= start
+    (``inf`` after a divergence) and ``n_done[j]`` the samples completed. With ``keep`` the
+    signals go to rows of ``u_out`` / ``y_out``; otherwise those are (1, N) scratch arrays.
     """
     n = r.size
-    for j in range(params.shape[0]):
-        u = np.empty(n)
-        y = np.empty(n)
-        done = closed_loop_run(plant_step, plant_params, states[j], r, ff, d_in, d_out, noise,
-                               y_init, True, params[j], pid_states[j], bound, u, y)
+    for j in range(thetas.shape[0]):
+        row = j if keep else 0
+        u = u_out[row]
+        y = y_out[row]
+        done = closed_loop_run(plant_step, plant_params, plant_states[j], ctrl_step,
+                               (thetas[j], ctrl_fixed), ctrl_states[j], r, d_in, d_out, noise,
+                               y_init, bound, u, y)
         n_done[j] = done
-        mse[j] = mean_squared_error_run(r, y, start) if done == n else np.inf
-
-
-@nb.njit(cache=False, nogil=True)
-def batch_signals_run(plant_step, plant_params, states, r, ff, d_in, d_out, noise, y_init,
-                      params, pid_states, bound, u_out, y_out, n_done):
-    """Like :func:`batch_mse_run` but records every particle's u and y (rows of u_out, y_out)."""
-    for j in range(params.shape[0]):
-        n_done[j] = closed_loop_run(plant_step, plant_params, states[j], r, ff, d_in, d_out,
-                                    noise, y_init, True, params[j], pid_states[j], bound,
-                                    u_out[j], y_out[j])
+        if done == n:
+            e = np.empty(n)
+            for k in range(n):
+                e[k] = r[k] - y[k]
+            mse[j] = mean_square_run(e, start)
+        else:
+            mse[j] = np.inf

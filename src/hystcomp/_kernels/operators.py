@@ -77,3 +77,34 @@ def stop_sum_run(x, x_prev, thresholds, weights, linear, offset, e, y):
         y[k] = linear * xk + acc + offset
         x_prev = xk
     return x_prev
+
+
+# -- model kernels (the model contract ``step(x, params, state) -> y``) ---------------------------
+# They run the sum kernels above on one sample, with the one-sample input and output as slots
+# of the state, so a streamed sequence equals one ``*_sum_run`` over the whole signal bitwise.
+@nb.njit(cache=True)
+def play_model_step(x, params, state):
+    """PI model (play form), one sample; ``params = (thresholds, weights, linear, offset)``.
+
+    ``state = [z_1 .. z_n, x slot, y slot]`` (n play outputs, then two work slots).
+    """
+    thresholds, weights, linear, offset = params
+    n = thresholds.size
+    state[n] = x
+    play_sum_run(state[n:n + 1], thresholds, weights, linear, offset, state[:n],
+                 state[n + 1:n + 2])
+    return state[n + 1]
+
+
+@nb.njit(cache=True)
+def stop_model_step(x, params, state):
+    """PI model (stop form), one sample; ``params = (thresholds, weights, linear, offset)``.
+
+    ``state = [e_1 .. e_n, last input, x slot, y slot]``.
+    """
+    thresholds, weights, linear, offset = params
+    n = thresholds.size
+    state[n + 1] = x
+    state[n] = stop_sum_run(state[n + 1:n + 2], state[n], thresholds, weights, linear, offset,
+                            state[:n], state[n + 2:n + 3])
+    return state[n + 2]

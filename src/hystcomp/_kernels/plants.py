@@ -8,13 +8,13 @@ other compiled loops, and all of them must agree bitwise.
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numba as nb
 import numpy as np
 from numba.core.errors import NumbaExperimentalFeatureWarning
 
-from .operators import play_value
 
 # ``chain_step`` receives the inner plant's step function inside its ``params`` tuple (numba's
 # first-class function support); numba flags that as experimental at compile time. The feature
@@ -103,22 +103,6 @@ def preisach_step(u, params, state):
     return linear * u + acc + offset
 
 
-@nb.njit(cache=True)
-def pi_step(u, params, state):
-    """Classical PI model, play form: y = p0*u + sum_i p_i F_{r_i}[u] + c.
-
-    ``params = (thresholds, weights, p0, offset, low, high)``; ``state`` = play outputs.
-    """
-    r, w, p0, offset, low, high = params
-    u = saturate(u, low, high)
-    acc = 0.0
-    for i in range(r.size):
-        z = play_value(u, r[i], state[i])
-        state[i] = z
-        acc += w[i] * z
-    return p0 * u + acc + offset
-
-
 @nb.njit(cache=True, inline="always")
 def _bouc_wen_slope(h, direction, ad, beta, gamma, n):
     """dh/du = alpha*d - (beta*sign(du)*|h|^(n-1)*h + gamma*|h|^n)."""
@@ -150,6 +134,22 @@ def bouc_wen_step(u, params, state):
     state[0] = h
     state[1] = u
     return d * u - h
+
+
+@functools.cache
+def saturated(inner_step):
+    """Plant kernel ``u -> saturate -> inner kernel -> y``; ``params = (low, high, inner_params)``.
+
+    Used to make a plant of a model (its ``step(x, params, state)`` has the plant signature);
+    memoised, so it compiles once per inner kernel and process.
+    """
+
+    @nb.njit(cache=False)
+    def saturated_step(u, params, state):
+        low, high, inner_params = params
+        return inner_step(saturate(u, low, high), inner_params, state)
+
+    return saturated_step
 
 
 # -- linear dynamics and composition ------------------------------------------------------------

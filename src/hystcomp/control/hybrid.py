@@ -5,14 +5,15 @@ from __future__ import annotations
 import numpy as np
 
 from .._kernels import control as _kc
-from ..models import PIModel, StopPIModel
+from ..contract import Kernel, loop_kernel
+from ._base import CompiledController
 from .feedforward import InverseFeedforward
 from .pid import PID, check_limits
 
 __all__ = ["HybridController"]
 
 
-class HybridController:
+class HybridController(CompiledController):
     """u(k) = sat(PI^-1[yd](k) + u_PID(k)), the hybrid structure of Zhou et al. 2016, Fig. 5.
 
     .. math:: u(k) = \\mathrm{sat}_{[u_{min}, u_{max}]}\\bigl(\\Gamma^{-1}[y_d](k)
@@ -20,8 +21,10 @@ class HybridController:
 
     Parameters
     ----------
-    feedforward : InverseFeedforward or PIModel or StopPIModel
-        The open-loop part (a model is wrapped in :class:`InverseFeedforward`).
+    feedforward : controller or model
+        The feedforward part: a controller without tunable parameters (e.g.
+        :class:`InverseFeedforward`), or a model, which is wrapped in
+        :class:`InverseFeedforward`.
     pid : PID
         Gains, form and anti-windup of the feedback part.
     u_min, u_max : float, optional
@@ -31,48 +34,65 @@ class HybridController:
 
     Notes
     -----
-    :meth:`step` makes one compiled call (feedforward sum kernel + PID kernel) with
-    preallocated buffers and no per-call validation; it equals the compiled closed loop of
-    :func:`hystcomp.simulate.simulate` bitwise.
+    A composition (see :mod:`hystcomp.contract`): the kernel is
+    :func:`hystcomp._kernels.control.feedforward_plus_pid` over the feedforward's kernel, with
+    ``tunable = ("kp", "ki", "kd")`` (the PID's). Over a known reference
+    (:meth:`kernel_for_reference`) an open-loop feedforward is precomputed once and replayed,
+    which gives the same commands bitwise. :meth:`step` refuses non-finite inputs;
+    :meth:`step_unchecked` is the unchecked fast path.
     """
 
-    def __init__(self, feedforward: InverseFeedforward | PIModel | StopPIModel, pid: PID, *,
-                 u_min: float | None = None, u_max: float | None = None) -> None:
-        if isinstance(feedforward, (PIModel, StopPIModel)):
+    def __init__(self, feedforward, pid: PID, *, u_min: float | None = None,
+                 u_max: float | None = None) -> None:
+        if not hasattr(feedforward, "tunable") and callable(getattr(feedforward, "kernel",
+                                                                    None)):
             feedforward = InverseFeedforward(feedforward)
-        if not isinstance(feedforward, InverseFeedforward):
-            raise TypeError("feedforward of HybridController must be an InverseFeedforward, "
-                            f"PIModel or StopPIModel; got {type(feedforward).__name__}")
+        if not callable(getattr(feedforward, "kernel", None)):
+            raise TypeError("feedforward of HybridController must be a controller or model "
+                            f"with kernel() (InverseFeedforward, PIModel, StopPIModel); got "
+                            f"{type(feedforward).__name__}")
+        if tuple(feedforward.tunable) != ():
+            raise TypeError("feedforward of HybridController must have no tunable parameters; "
+                            f"got tunable = {tuple(feedforward.tunable)}")
         if not isinstance(pid, PID):
             raise TypeError(f"pid of HybridController must be a PID; got {type(pid).__name__}")
         self.feedforward = feedforward
         self.pid = pid
         self.u_min, self.u_max = check_limits(u_min, u_max, "HybridController",
                                               pid.u_min, pid.u_max)
-        self._params = pid.params_vector(self.u_min, self.u_max)
-        self._pid_state = np.zeros(_kc.PID_NSTATE)
+        self.tunable = pid.tunable
+        self.sample_time = pid.sample_time
+        self._start_streaming()
+
+    def _compose(self, ff: Kernel) -> Kernel:
+        pid = self.pid.kernel()
+        n_ff = ff.initial_state.size
+        fixed = (ff.params, self.pid.fixed_vector(self.u_min, self.u_max), n_ff)
+        return Kernel(_kc.feedforward_plus_pid(ff.step), (pid.params[0], fixed),
+                      np.concatenate((ff.initial_state, pid.initial_state)))
+
+    def kernel(self) -> Kernel:
+        """The streaming composition: feedforward kernel + PID + saturation of the total."""
+        return self._compose(self.feedforward.kernel())
+
+    def kernel_for_reference(self, reference: np.ndarray) -> Kernel:
+        """The composition with the feedforward specialised to ``reference``
+        (:func:`hystcomp.contract.loop_kernel`: replayed when it is open loop)."""
+        return self._compose(loop_kernel(self.feedforward, reference))
 
     def with_gains(self, kp: float, ki: float, kd: float) -> "HybridController":
-        """The same controller with other PID gains (fresh state, same feedforward model)."""
-        return HybridController(InverseFeedforward(self.feedforward.inverse_model),
-                                self.pid.with_gains(kp, ki, kd), u_min=self.u_min,
-                                u_max=self.u_max)
+        """The same controller with other PID gains (fresh state, same feedforward)."""
+        return HybridController(self.feedforward, self.pid.with_gains(kp, ki, kd),
+                                u_min=self.u_min, u_max=self.u_max)
 
-    def reset(self) -> None:
-        """Reset the feedforward model and the PID state."""
-        self.feedforward.reset()
-        self._pid_state[:] = 0.0
+    def with_params(self, theta) -> "HybridController":
+        """:meth:`with_gains` from a vector ordered as :attr:`tunable`."""
+        return self.with_gains(*self._theta(theta))
 
     @property
     def integral(self) -> float:
         """The PID integral term (positional) or stored PID output (incremental)."""
-        return float(self._pid_state[0])
-
-    def step(self, reference_k: float, measurement_k: float) -> float:
-        """One sample: returns sat(PI^-1[yd](k) + u_PID(yd(k) - y))."""
-        f = self.feedforward
-        return _kc.hybrid_step(reference_k, measurement_k, f._kind, f._thresholds, f._weights,
-                               f._fp, f._ops, f._x1, f._y1, self._params, self._pid_state)
+        return float(self._state[self._state.size - _kc.PID_NSTATE])
 
     def __repr__(self) -> str:
         return (f"HybridController({self.feedforward!r}, {self.pid!r}, u_min={self.u_min:g}, "

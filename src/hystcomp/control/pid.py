@@ -8,7 +8,9 @@ import numpy as np
 
 from .._kernels import control as _kc
 from .._validation import as_float
+from ..contract import Kernel
 from ..errors import ValidationError
+from ._base import CompiledController
 
 __all__ = ["PID"]
 
@@ -37,7 +39,7 @@ def check_limits(u_min, u_max, owner: str, default_min=-math.inf,
     return lo, hi
 
 
-class PID:
+class PID(CompiledController):
     """Discrete PID controller (THEORY.md section 5), e(k) = r(k) - y(k).
 
     .. math::
@@ -73,6 +75,9 @@ class PID:
 
     Notes
     -----
+    Contract: ``tunable = ("kp", "ki", "kd")``; the kernel is
+    :func:`hystcomp._kernels.control.pid_step` with ``params = ([kp, ki, kd], fixed)``.
+    :meth:`step` refuses non-finite inputs; :meth:`step_unchecked` is the unchecked fast path.
     Initial state: :math:`\\sum e = 0`, :math:`e(-1) = e(-2) = 0` and :math:`u(-1) = 0`, so
     on an unsaturated loop both forms give the same command up to round-off. The first sample
     therefore sees a derivative term :math:`K_d e(0)/T_s`.
@@ -88,6 +93,8 @@ class PID:
     >>> [pid.step(1.0, 0.0), pid.step(1.0, 0.5)]
     [2.5, 1.75]
     """
+
+    tunable = ("kp", "ki", "kd")
 
     def __init__(self, kp: float, ki: float, kd: float, sample_time: float, *,
                  form: str = "positional", u_min: float | None = None,
@@ -115,20 +122,26 @@ class PID:
         else:
             self.tracking_time = as_float(tracking_time, "tracking_time", owner, low=0.0,
                                           low_open=True)
-        self._params = self.params_vector(self.u_min, self.u_max)
-        self._state = np.zeros(_kc.PID_NSTATE)
+        self._start_streaming()
 
     @property
     def gains(self) -> tuple[float, float, float]:
         """``(kp, ki, kd)``."""
         return self.kp, self.ki, self.kd
 
-    def params_vector(self, u_min: float, u_max: float) -> np.ndarray:
-        """The kernel parameter vector (see :mod:`hystcomp._kernels.control`) with given limits."""
+    def fixed_vector(self, u_min: float, u_max: float) -> np.ndarray:
+        """The kernel's ``fixed`` vector (see :mod:`hystcomp._kernels.control`) with given
+        saturation limits (the hybrid saturates the total command at its own limits)."""
         bc = self.sample_time / self.tracking_time if self.anti_windup == "back-calculation" \
             else 0.0
-        return np.array([self.kp, self.ki, self.kd, self.sample_time, u_min, u_max,
-                         _FORMS[self.form], _ANTI_WINDUP[self.anti_windup], bc])
+        return np.array([self.sample_time, u_min, u_max, _FORMS[self.form],
+                         _ANTI_WINDUP[self.anti_windup], bc])
+
+    def kernel(self) -> Kernel:
+        """``pid_step`` with ``params = ([kp, ki, kd], fixed)`` and a zero state."""
+        return Kernel(_kc.pid_step, (np.array(self.gains), self.fixed_vector(self.u_min,
+                                                                             self.u_max)),
+                      np.zeros(_kc.PID_NSTATE))
 
     def with_gains(self, kp: float, ki: float, kd: float) -> "PID":
         """A new PID with other gains and the same form, limits and anti-windup."""
@@ -136,18 +149,14 @@ class PID:
                    u_max=self.u_max, anti_windup=self.anti_windup,
                    tracking_time=self.tracking_time)
 
-    def reset(self) -> None:
-        """Clear the integral / previous output and the stored errors."""
-        self._state[:] = 0.0
+    def with_params(self, theta) -> "PID":
+        """:meth:`with_gains` from a vector ordered as :attr:`tunable`."""
+        return self.with_gains(*self._theta(theta))
 
     @property
     def integral(self) -> float:
         """The integral term :math:`I` (positional) or the stored output (incremental)."""
         return float(self._state[0])
-
-    def step(self, reference_k: float, measurement_k: float) -> float:
-        """One sample: e = reference_k - measurement_k; returns the saturated command."""
-        return _kc.pid_step(reference_k - measurement_k, 0.0, self._params, self._state)
 
     def __repr__(self) -> str:
         return (f"PID(kp={self.kp:g}, ki={self.ki:g}, kd={self.kd:g}, "

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import as_float, as_thresholds, as_vector, check_same_length
+from ..contract import Kernel
 from ..operators import StreamingEvaluator
 
 
@@ -33,6 +34,17 @@ class OperatorSuperposition(StreamingEvaluator):
     def n_operators(self) -> int:
         """Number of operators ``n``."""
         return int(self.thresholds.size)
+
+    def kernel(self, state=None) -> Kernel:
+        """The model kernel ``step(x, params, state) -> y`` (:mod:`hystcomp.contract`).
+
+        ``params = (thresholds, weights, linear, offset)``; the initial state is ``state``
+        (this model's state format, zero by default) flattened with the kernel's work slots.
+        Stepping the kernel is the unchecked fast path of :meth:`step`, bitwise equal to it.
+        """
+        s = self._checked_state(state, True)
+        return Kernel(self._kernel_step, (self.thresholds, self.weights, self._linear,
+                                          self.offset), self._flat_state(s))
 
     def __call__(self, x, state=None) -> np.ndarray:
         """Output only: ``model(x) == model.run(x)[0]``."""

@@ -56,6 +56,7 @@ class PIModel(OperatorSuperposition):
     """
 
     _linear_name = "p0"
+    _kernel_step = staticmethod(_k.play_model_step)
 
     def __init__(self, p0: float, thresholds, weights, offset: float = 0.0, *,
                  input_unit: str = "", output_unit: str = "") -> None:
@@ -74,6 +75,10 @@ class PIModel(OperatorSuperposition):
     def _checked_state(self, state, check_finite: bool) -> np.ndarray:
         return as_state_vector(state, self.n_operators, "state", "PIModel",
                                check_finite=check_finite)
+
+    @staticmethod
+    def _flat_state(z: np.ndarray) -> np.ndarray:
+        return np.concatenate((z, np.zeros(2)))
 
     def _run(self, xs: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         y = np.empty(xs.size)

@@ -47,6 +47,8 @@ class StopPIModel(OperatorSuperposition):
     [0.0, 1.5, -0.5]
     """
 
+    _kernel_step = staticmethod(_k.stop_model_step)
+
     def __init__(self, linear_weight: float, thresholds, weights, offset: float = 0.0, *,
                  input_unit: str = "", output_unit: str = "") -> None:
         super().__init__(linear_weight, thresholds, weights, offset, input_unit, output_unit)
@@ -62,6 +64,10 @@ class StopPIModel(OperatorSuperposition):
 
     def _checked_state(self, state, check_finite: bool) -> StopState:
         return as_stop_state(state, self.n_operators, "StopPIModel", check_finite=check_finite)
+
+    @staticmethod
+    def _flat_state(s: StopState) -> np.ndarray:
+        return np.concatenate((s.outputs, [s.last_input, 0.0, 0.0, 0.0]))
 
     def _run(self, xs: np.ndarray, s: StopState) -> tuple[np.ndarray, StopState]:
         e = s.outputs  # a private copy

@@ -1,10 +1,10 @@
 """Actuator simulators (plants): the Plant protocol and the built-in hysteresis plants."""
 
-from .base import CompiledPlant, Plant, PlantKernel
+from .base import CompiledPlant, Plant
 from .dynamics import HammersteinPlant, LinearDynamics
 from .hysteresis import BoucWenPlant, KPPlant, PIPlant, PreisachPlant, triangular_grid
 from .msma import MSMAActuator, msma_density
 
-__all__ = ["Plant", "CompiledPlant", "PlantKernel", "KPPlant", "PreisachPlant", "PIPlant",
+__all__ = ["Plant", "CompiledPlant", "KPPlant", "PreisachPlant", "PIPlant",
            "BoucWenPlant", "triangular_grid", "LinearDynamics", "HammersteinPlant",
            "MSMAActuator", "msma_density"]

@@ -10,7 +10,8 @@ from scipy.linalg import expm
 from .._kernels import plants as _k
 from .._validation import as_float
 from ..errors import ShapeError, ValidationError
-from .base import CompiledPlant, PlantKernel
+from ..contract import Kernel
+from .base import CompiledPlant, check_sample_time
 
 __all__ = ["LinearDynamics", "HammersteinPlant"]
 
@@ -138,12 +139,15 @@ class HammersteinPlant(CompiledPlant):
         Default to the static plant's units.
     noise_rms, seed
         Measurement noise of the composed plant.
+    sample_time : float, optional
+        The sample time the dynamics were discretised at (seconds); it becomes the loop's
+        sample time. None only when both dynamics are static.
     """
 
     def __init__(self, static_plant: CompiledPlant, dynamics: LinearDynamics,
                  input_dynamics: LinearDynamics | None = None, *, input_range=None,
                  input_unit: str | None = None, output_unit: str | None = None,
-                 noise_rms: float = 0.0, seed=None) -> None:
+                 noise_rms: float = 0.0, seed=None, sample_time: float | None = None) -> None:
         if not isinstance(static_plant, CompiledPlant):
             raise TypeError("static_plant of HammersteinPlant must be a CompiledPlant; got "
                             f"{type(static_plant).__name__}")
@@ -159,13 +163,13 @@ class HammersteinPlant(CompiledPlant):
             static_plant.input_range if input_range is None else input_range)
         self.input_unit = static_plant.input_unit if input_unit is None else input_unit
         self.output_unit = static_plant.output_unit if output_unit is None else output_unit
-        super().__init__(noise_rms, seed)
+        super().__init__(noise_rms, seed, sample_time)
 
-    def kernel(self) -> PlantKernel:
+    def kernel(self) -> Kernel:
         inner = self.static_plant.kernel()
         g1, g2 = self.input_dynamics, self.dynamics
         n_inner = inner.initial_state.size
         params = (*self.input_range, inner.step, inner.params, n_inner,
                   g1.a, g1.b, g1.c, g1.d, g2.a, g2.b, g2.c, g2.d)
         state = np.concatenate((inner.initial_state, np.zeros(g1.order), np.zeros(g2.order)))
-        return PlantKernel(_k.chain_step, params, state)
+        return Kernel(_k.chain_step, params, state)

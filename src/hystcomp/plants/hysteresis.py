@@ -9,8 +9,8 @@ import numpy as np
 from .._kernels import plants as _k
 from .._validation import as_float, as_int, as_vector, check_same_length
 from ..errors import ValidationError
-from ..models import PIModel
-from .base import CompiledPlant, PlantKernel
+from ..contract import Kernel
+from .base import CompiledPlant, check_sample_time
 
 __all__ = ["KPPlant", "PreisachPlant", "PIPlant", "BoucWenPlant", "triangular_grid"]
 
@@ -41,7 +41,7 @@ class _RelaySuperposition(CompiledPlant):
     """Shared parameter handling of the KP and Preisach plants (hysteron superpositions)."""
 
     def __init__(self, alpha, beta, weights, input_range, linear, offset, input_unit,
-                 output_unit, noise_rms, seed) -> None:
+                 output_unit, noise_rms, seed, sample_time) -> None:
         name = type(self).__name__
         self.alpha = as_vector(alpha, "alpha", name)
         self.beta = as_vector(beta, "beta", name)
@@ -67,7 +67,7 @@ class _RelaySuperposition(CompiledPlant):
         self.output_unit = _check_str(output_unit, "output_unit", name)
         for arr in (self.alpha, self.beta, self.weights):
             arr.setflags(write=False)
-        super().__init__(noise_rms, seed)
+        super().__init__(noise_rms, seed, sample_time)
 
     @property
     def n_hysterons(self) -> int:
@@ -137,8 +137,9 @@ class KPPlant(_RelaySuperposition):
     linear, offset : float
         Reversible linear part :math:`\\ell` and offset :math:`c`.
     input_unit, output_unit : str
-    noise_rms, seed
-        Measurement noise (see :class:`~hystcomp.plants.base.CompiledPlant`).
+    noise_rms, seed, sample_time
+        Measurement noise and sample time (see :class:`~hystcomp.plants.base.CompiledPlant`;
+        ``sample_time=None`` by default: the plant is rate independent).
 
     Notes
     -----
@@ -158,16 +159,17 @@ class KPPlant(_RelaySuperposition):
 
     def __init__(self, alpha, beta, weights, ramp_width: float, input_range, *,
                  linear: float = 0.0, offset: float = 0.0, input_unit: str = "",
-                 output_unit: str = "", noise_rms: float = 0.0, seed=None) -> None:
+                 output_unit: str = "", noise_rms: float = 0.0, seed=None,
+                 sample_time: float | None = None) -> None:
         self.ramp_width = as_float(ramp_width, "ramp_width", "KPPlant", low=0.0, low_open=True)
         super().__init__(alpha, beta, weights, input_range, linear, offset, input_unit,
-                         output_unit, noise_rms, seed)
+                         output_unit, noise_rms, seed, sample_time)
 
-    def kernel(self) -> PlantKernel:
+    def kernel(self) -> Kernel:
         inv_a = 1.0 / self.ramp_width
         params = (self.alpha * inv_a, self.beta * inv_a - 1.0, self.weights.copy(), inv_a,
                   self.linear, self.offset, *self.input_range)
-        return PlantKernel(_k.kp_step, params, np.zeros(self.n_hysterons))
+        return Kernel(_k.kp_step, params, np.zeros(self.n_hysterons))
 
 
 class PreisachPlant(_RelaySuperposition):
@@ -188,14 +190,14 @@ class PreisachPlant(_RelaySuperposition):
 
     def __init__(self, alpha, beta, weights, input_range, *, linear: float = 0.0,
                  offset: float = 0.0, input_unit: str = "", output_unit: str = "",
-                 noise_rms: float = 0.0, seed=None) -> None:
+                 noise_rms: float = 0.0, seed=None, sample_time: float | None = None) -> None:
         super().__init__(alpha, beta, weights, input_range, linear, offset, input_unit,
-                         output_unit, noise_rms, seed)
+                         output_unit, noise_rms, seed, sample_time)
 
-    def kernel(self) -> PlantKernel:
+    def kernel(self) -> Kernel:
         params = (self.alpha.copy(), self.beta.copy(), self.weights.copy(), self.linear,
                   self.offset, *self.input_range)
-        return PlantKernel(_k.preisach_step, params, np.zeros(self.n_hysterons))
+        return Kernel(_k.preisach_step, params, np.zeros(self.n_hysterons))
 
 
 class PIPlant(CompiledPlant):
@@ -206,12 +208,14 @@ class PIPlant(CompiledPlant):
     Parameters
     ----------
     model : PIModel
-        The model; its thresholds, weights, ``p0``, offset and units are used. The plays start
-        at zero.
+        The model (or any model offering ``kernel()``); the plant runs the model's own kernel
+        behind the input saturation, so ``PIPlant(m)`` and ``m`` agree bitwise. The plays
+        start at zero.
     input_range : (float, float), default (-inf, inf)
         Saturation range of ``u``.
-    noise_rms, seed
-        Measurement noise (see :class:`~hystcomp.plants.base.CompiledPlant`).
+    noise_rms, seed, sample_time
+        Measurement noise and sample time (see :class:`~hystcomp.plants.base.CompiledPlant`;
+        ``sample_time=None`` by default: the plant is rate independent).
 
     Examples
     --------
@@ -220,20 +224,21 @@ class PIPlant(CompiledPlant):
     [0.0, 1.75, 0.25]
     """
 
-    def __init__(self, model: PIModel, input_range=(-np.inf, np.inf), *, noise_rms: float = 0.0,
-                 seed=None) -> None:
-        if not isinstance(model, PIModel):
-            raise TypeError(f"model of PIPlant must be a PIModel; got {type(model).__name__}")
+    def __init__(self, model, input_range=(-np.inf, np.inf), *, noise_rms: float = 0.0,
+                 seed=None, sample_time: float | None = None) -> None:
+        if not callable(getattr(model, "kernel", None)):
+            raise TypeError(f"model of PIPlant must be a model with kernel() (e.g. a PIModel); "
+                            f"got {type(model).__name__}")
         self.model = model
         self.input_range = self._check_input_range(input_range)
         self.input_unit = model.input_unit
         self.output_unit = model.output_unit
-        super().__init__(noise_rms, seed)
+        super().__init__(noise_rms, seed, sample_time)
 
-    def kernel(self) -> PlantKernel:
-        m = self.model
-        params = (m.thresholds.copy(), m.weights.copy(), m.p0, m.offset, *self.input_range)
-        return PlantKernel(_k.pi_step, params, np.zeros(m.n_operators))
+    def kernel(self) -> Kernel:
+        """The model's own kernel behind the input saturation (:func:`~hystcomp._kernels.plants.saturated`)."""
+        mk = self.model.kernel()
+        return Kernel(_k.saturated(mk.step), (*self.input_range, mk.params), mk.initial_state)
 
 
 class BoucWenPlant(CompiledPlant):
@@ -261,8 +266,8 @@ class BoucWenPlant(CompiledPlant):
         Exponent :math:`n \\ge 1` (sharpness of the transition).
     substeps : int, default 4
         RK4 sub-increments per sample.
-    input_range, input_unit, output_unit, noise_rms, seed
-        As for the other plants.
+    input_range, input_unit, output_unit, noise_rms, seed, sample_time
+        As for the other plants (``sample_time=None``: rate independent).
 
     References
     ----------
@@ -273,7 +278,7 @@ class BoucWenPlant(CompiledPlant):
     def __init__(self, d: float = 1.0, alpha: float = 0.5, beta: float = 1.0,
                  gamma: float = 0.0, n: float = 1.0, *, substeps: int = 4,
                  input_range=(-np.inf, np.inf), input_unit: str = "", output_unit: str = "",
-                 noise_rms: float = 0.0, seed=None) -> None:
+                 noise_rms: float = 0.0, seed=None, sample_time: float | None = None) -> None:
         name = "BoucWenPlant"
         self.d = as_float(d, "d", name)
         self.alpha = as_float(alpha, "alpha", name)
@@ -287,9 +292,9 @@ class BoucWenPlant(CompiledPlant):
         self.input_range = self._check_input_range(input_range)
         self.input_unit = _check_str(input_unit, "input_unit", name)
         self.output_unit = _check_str(output_unit, "output_unit", name)
-        super().__init__(noise_rms, seed)
+        super().__init__(noise_rms, seed, sample_time)
 
-    def kernel(self) -> PlantKernel:
+    def kernel(self) -> Kernel:
         params = (self.d, self.alpha, self.beta, self.gamma, self.n, self.substeps,
                   *self.input_range)
-        return PlantKernel(_k.bouc_wen_step, params, np.zeros(2))
+        return Kernel(_k.bouc_wen_step, params, np.zeros(2))

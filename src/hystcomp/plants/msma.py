@@ -171,7 +171,8 @@ class MSMAActuator(HammersteinPlant):
         u_max = self.max_field / gain
         super().__init__(self.hysteresis, mech, coil, input_range=(0.0, u_max),
                          input_unit="T" if self.coil_constant is None else "A",
-                         output_unit="mm", noise_rms=noise_rms, seed=seed)
+                         output_unit="mm", noise_rms=noise_rms, seed=seed,
+                         sample_time=self.sample_time)
 
     @staticmethod
     def _shape(value, name: str) -> tuple[float, float]:

@@ -1,4 +1,5 @@
-"""The PID-tuning objective: gains -> closed-loop tracking MSE, vectorised over particles."""
+"""The tuning objective: controller parameters -> closed-loop tracking MSE, vectorised over
+particles."""
 
 from __future__ import annotations
 
@@ -28,10 +29,11 @@ def closed_loop_objective(plant: Any, controller_template: Any, reference: Any,
     ----------
     plant : Plant
         A :class:`~hystcomp.plants.CompiledPlant` (e.g. ``MSMAActuator``) runs compiled.
-    controller_template : PID or HybridController
-        Form, limits, anti-windup and feedforward; its gains are replaced by each particle's.
+    controller_template : controller
+        Any controller with tunable parameters (``controller.tunable``; PID and hybrid:
+        ``("kp", "ki", "kd")``); they are replaced by each particle's position.
     reference, disturbance
-        As in :func:`hystcomp.simulate.simulate_gains`.
+        As in :func:`hystcomp.simulate.simulate_batch`.
     start : int, default 0
         First sample of the MSE window.
     common_noise : bool, default True
@@ -41,13 +43,14 @@ def closed_loop_objective(plant: Any, controller_template: Any, reference: Any,
         a personal or global best cannot be a lucky noise draw. ``False`` draws fresh noise
         at each evaluation (shared by the particles of that evaluation).
     **simulate_options
-        ``sample_time``, ``initial_measurement``, ``divergence_bound`` of ``simulate_gains``.
+        ``sample_time``, ``initial_measurement``, ``divergence_bound`` of ``simulate_batch``.
 
     Returns
     -------
     callable
-        ``f(gains (m, 3)) -> costs (m,)``: one :func:`~hystcomp.simulate.simulate_gains` call
-        per evaluation, so every particle of an iteration runs in one compiled call. Its
+        ``f(positions (m, d)) -> costs (m,)`` with ``d = len(controller_template.tunable)``:
+        one :func:`~hystcomp.simulate.simulate_batch` call per evaluation, so every particle
+        of an iteration runs in one compiled call. Its
         attribute ``noise_state`` is the generator state it rewinds to (None without
         ``common_noise``), so a separate ``simulate`` can reproduce a cost exactly.
 
@@ -57,15 +60,15 @@ def closed_loop_objective(plant: Any, controller_template: Any, reference: Any,
     >>> f = closed_loop_objective(plant, template, reference)              # doctest: +SKIP
     >>> crossover_pso(f, [0.3, 200.0, 0.0], [(0, 2), (0, 2000), (0, 2e-3)])  # doctest: +SKIP
     """
-    from ..simulate import simulate_gains
+    from ..simulate import simulate_batch
 
     rng = getattr(plant, "rng", None)
     rewind = rng.bit_generator.state if common_noise and rng is not None else None
 
-    def objective(gains: np.ndarray) -> np.ndarray:
+    def objective(positions: np.ndarray) -> np.ndarray:
         if rewind is not None:
             rng.bit_generator.state = rewind
-        result = simulate_gains(plant, controller_template, reference, gains, disturbance,
+        result = simulate_batch(plant, controller_template, reference, positions, disturbance,
                                 start=start, **simulate_options)
         costs = np.array(result.mse, dtype=np.float64)
         costs[result.diverged] = np.inf
@@ -73,6 +76,6 @@ def closed_loop_objective(plant: Any, controller_template: Any, reference: Any,
 
     # One validating call up front, so a bad plant/template/reference fails here and not
     # inside the optimiser.
-    objective(np.zeros((1, 3)))
+    objective(np.zeros((1, len(getattr(controller_template, "tunable", ())))))
     objective.noise_state = rewind
     return objective
