@@ -2,10 +2,18 @@
 
 Layout (``schema_version`` 1)::
 
-    {"format": "hystcomp-model", "schema_version": 1, "model_type": "PIModel" | "StopPIModel",
-     "linear_weight": p0 or a, "thresholds": [...], "weights": [...], "offset": c,
-     "input_unit": "...", "output_unit": "...",
+    {"format": "hystcomp-model", "schema_version": 1, "model_type": "<registered name>",
+     ...the model's own fields (its to_dict())...,
      "provenance": {... data file, sha256, fit settings, fit metrics ...}}
+
+For the built-in ``PIModel`` and ``StopPIModel`` the fields are ``linear_weight`` (p0 or a),
+``thresholds``, ``weights``, ``offset``, ``input_unit``, ``output_unit``.
+
+Model types by registry: a model class owns ``to_dict()`` (its fields, JSON-ready) and the
+classmethod ``from_dict(doc)`` (validating them), and registers its type name with
+:func:`register_model`; this module knows no model class. ``from_dict`` reports a bad field
+with :class:`~hystcomp.errors.DataFileError` (use :func:`number_field` / :func:`number_list`),
+and :func:`load_model` adds the file name.
 
 Floats are written with ``repr`` precision (Python's shortest round-trip form), so loading gives
 bitwise the same parameters. Writes are atomic (:func:`hystcomp._atomic.atomic_write`).
@@ -21,32 +29,69 @@ from typing import Any
 
 from ._atomic import atomic_write
 from .errors import DataFileError, HystcompError
-from .models import PIModel, StopPIModel
 
-__all__ = ["SCHEMA_VERSION", "save_model", "load_model", "read_provenance"]
+__all__ = ["SCHEMA_VERSION", "save_model", "load_model", "read_provenance", "register_model",
+           "registered_models", "number_field", "number_list", "str_field"]
 
 SCHEMA_VERSION = 1
 _FORMAT = "hystcomp-model"
-_TYPES = {"PIModel": PIModel, "StopPIModel": StopPIModel}
+_REGISTRY: dict[str, type] = {}
+_RESERVED = ("format", "schema_version", "model_type", "provenance")
 
 
-def save_model(model: PIModel | StopPIModel, path: str | os.PathLike,
+def register_model(name: str | None = None):
+    """Class decorator: register a model type for model files under ``name`` (default: the
+    class name). The class must define ``to_dict()`` and the classmethod ``from_dict(doc)``;
+    it gets the attribute ``model_type``.
+
+    Examples
+    --------
+    >>> @register_model("MyGain")  # doctest: +SKIP
+    ... class MyGain: ...
+    """
+
+    def decorate(cls: type) -> type:
+        kind = cls.__name__ if name is None else name
+        for method in ("to_dict", "from_dict"):
+            if not callable(getattr(cls, method, None)):
+                raise TypeError(f"model class {cls.__name__} of register_model must define "
+                                f"{method}()")
+        other = _REGISTRY.get(kind)
+        if other is not None and other.__qualname__ != cls.__qualname__:
+            raise ValueError(f"name of register_model is already taken: {kind!r} is "
+                             f"{other.__module__}.{other.__qualname__}")
+        _REGISTRY[kind] = cls
+        cls.model_type = kind
+        return cls
+
+    return decorate
+
+
+def registered_models() -> dict[str, type]:
+    """``{model_type: class}`` of every registered model type (the built-ins included)."""
+    from . import models  # noqa: F401  (importing the package registers the built-in types)
+
+    return dict(_REGISTRY)
+
+
+def save_model(model: Any, path: str | os.PathLike,
                provenance: dict[str, Any] | None = None) -> Path:
-    """Write ``model`` (a :class:`PIModel` or :class:`StopPIModel`) to ``path`` as JSON.
+    """Write ``model`` (of a registered type, e.g. :class:`~hystcomp.models.PIModel`) to
+    ``path`` as JSON.
 
     ``provenance`` is any JSON-serialisable mapping (data file, its sha256, fit settings, fit
     metrics, ...). Returns the path written.
     """
-    kind = type(model).__name__
-    if kind not in _TYPES:
-        raise TypeError(f"model of save_model must be a PIModel or StopPIModel; got {kind}")
-    doc = {
-        "format": _FORMAT, "schema_version": SCHEMA_VERSION, "model_type": kind,
-        "linear_weight": model._linear, "thresholds": model.thresholds.tolist(),
-        "weights": model.weights.tolist(), "offset": model.offset,
-        "input_unit": model.input_unit, "output_unit": model.output_unit,
-        "provenance": dict(provenance or {}),
-    }
+    kind = getattr(type(model), "model_type", None)
+    if kind is None or registered_models().get(kind) is not type(model):
+        raise TypeError(f"model of save_model must be of a registered model type "
+                        f"({sorted(registered_models())}); got {type(model).__name__}")
+    fields = model.to_dict()
+    clash = sorted(set(fields) & set(_RESERVED))
+    if clash:
+        raise ValueError(f"to_dict() of {kind} must not use the reserved keys {clash}")
+    doc = {"format": _FORMAT, "schema_version": SCHEMA_VERSION, "model_type": kind, **fields,
+           "provenance": dict(provenance or {})}
     try:
         text = json.dumps(doc, indent=1, allow_nan=False)
     except (TypeError, ValueError) as exc:
@@ -76,26 +121,36 @@ def _read(path) -> dict:
     return doc
 
 
-def _field(doc, key, kinds, p):
+def _field(doc: dict, key: str, kinds) -> Any:
     if key not in doc:
-        raise DataFileError(f"{p}: missing field {key!r}")
+        raise DataFileError(f"missing field {key!r}")
     value = doc[key]
     if not isinstance(value, kinds) or isinstance(value, bool):
-        raise DataFileError(f"{p}: field {key!r} has the wrong type "
-                            f"({type(value).__name__})")
+        raise DataFileError(f"field {key!r} has the wrong type ({type(value).__name__})")
     return value
 
 
-def _number_list(doc, key, p) -> list[float]:
-    values = _field(doc, key, list, p)
+def number_field(doc: dict, key: str) -> float:
+    """Field ``key`` of a model document as a float (an int or float in the file)."""
+    return float(_field(doc, key, (int, float)))
+
+
+def str_field(doc: dict, key: str) -> str:
+    """Field ``key`` of a model document as a str."""
+    return _field(doc, key, str)
+
+
+def number_list(doc: dict, key: str) -> list[float]:
+    """Field ``key`` of a model document: a list of finite numbers."""
+    values = _field(doc, key, list)
     for i, v in enumerate(values):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise DataFileError(f"{p}: {key}[{i}] must be a finite number; got {v!r}")
+            raise DataFileError(f"{key}[{i}] must be a finite number; got {v!r}")
     return values
 
 
-def load_model(path: str | os.PathLike) -> PIModel | StopPIModel:
-    """Read a model written by :func:`save_model`.
+def load_model(path: str | os.PathLike) -> Any:
+    """Read a model written by :func:`save_model` (any registered model type).
 
     Raises
     ------
@@ -105,18 +160,18 @@ def load_model(path: str | os.PathLike) -> PIModel | StopPIModel:
     """
     p = Path(path)
     doc = _read(p)
-    kind = _field(doc, "model_type", str, p)
-    if kind not in _TYPES:
-        raise DataFileError(f"{p}: unknown model_type {kind!r}; expected one of "
-                            f"{sorted(_TYPES)}")
-    linear = _field(doc, "linear_weight", (int, float), p)
-    offset = _field(doc, "offset", (int, float), p)
-    thresholds = _number_list(doc, "thresholds", p)
-    weights = _number_list(doc, "weights", p)
-    units = [_field(doc, k, str, p) for k in ("input_unit", "output_unit")]
+    types = registered_models()
     try:
-        return _TYPES[kind](float(linear), thresholds, weights, float(offset),
-                            input_unit=units[0], output_unit=units[1])
+        kind = str_field(doc, "model_type")
+    except DataFileError as exc:
+        raise DataFileError(f"{p}: {exc}") from None
+    if kind not in types:
+        raise DataFileError(f"{p}: unknown model_type {kind!r}; expected one of "
+                            f"{sorted(types)}")
+    try:
+        return types[kind].from_dict(doc)
+    except DataFileError as exc:
+        raise DataFileError(f"{p}: {exc}") from None
     except HystcompError as exc:
         raise DataFileError(f"{p}: invalid model parameters: {exc}") from None
 

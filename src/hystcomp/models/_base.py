@@ -6,6 +6,7 @@ import numpy as np
 
 from .._validation import as_float, as_thresholds, as_vector, check_same_length
 from ..contract import Kernel
+from ..model_io import number_field, number_list, str_field
 from ..operators import StreamingEvaluator
 
 
@@ -45,6 +46,21 @@ class OperatorSuperposition(StreamingEvaluator):
         s = self._checked_state(state, True)
         return Kernel(self._kernel_step, (self.thresholds, self.weights, self._linear,
                                           self.offset), self._flat_state(s))
+
+    def to_dict(self) -> dict:
+        """The model-file fields (:mod:`hystcomp.model_io`): ``linear_weight``,
+        ``thresholds``, ``weights``, ``offset``, ``input_unit``, ``output_unit``."""
+        return {"linear_weight": self._linear, "thresholds": self.thresholds.tolist(),
+                "weights": self.weights.tolist(), "offset": self.offset,
+                "input_unit": self.input_unit, "output_unit": self.output_unit}
+
+    @classmethod
+    def from_dict(cls, doc: dict):
+        """The model of :meth:`to_dict`'s fields (extra keys are ignored)."""
+        return cls(number_field(doc, "linear_weight"), number_list(doc, "thresholds"),
+                   number_list(doc, "weights"), number_field(doc, "offset"),
+                   input_unit=str_field(doc, "input_unit"),
+                   output_unit=str_field(doc, "output_unit"))
 
     def __call__(self, x, state=None) -> np.ndarray:
         """Output only: ``model(x) == model.run(x)[0]``."""

@@ -7,11 +7,13 @@ import numpy as np
 from .._kernels import operators as _k
 from .._validation import as_state_vector, as_vector
 from ..errors import InversionError
+from ..model_io import register_model
 from ._base import OperatorSuperposition
 
 __all__ = ["PIModel"]
 
 
+@register_model()
 class PIModel(OperatorSuperposition):
     """Classical Prandtl-Ishlinskii hysteresis model (play form).
 

@@ -6,6 +6,7 @@ import numpy as np
 
 from .._kernels import operators as _k
 from .._validation import as_vector
+from ..model_io import register_model
 from ..operators import StopState, as_stop_state
 from ._base import OperatorSuperposition
 from .pi import PIModel
@@ -13,6 +14,7 @@ from .pi import PIModel
 __all__ = ["StopPIModel"]
 
 
+@register_model()
 class StopPIModel(OperatorSuperposition):
     """Prandtl-Ishlinskii model written with stop operators.
 
