@@ -1,6 +1,9 @@
-"""Identification: recursive weighted least squares, its exact batch form, PI-model fits."""
+"""Identification: estimator objects (recursive weighted least squares, its exact batch form,
+bounded and linearly constrained least squares) and model fits."""
 
-from .fit import FitResult, fit_inverse_pi, fit_pi, threshold_grid
+from .estimators import BoundedLS, ConstrainedLS, check_regression
+from .fit import FitResult, fit_inverse_pi, fit_model, fit_pi, threshold_grid
 from .rwls import RWLS
 
-__all__ = ["RWLS", "FitResult", "fit_pi", "fit_inverse_pi", "threshold_grid"]
+__all__ = ["RWLS", "BoundedLS", "ConstrainedLS", "check_regression", "FitResult", "fit_model",
+           "fit_pi", "fit_inverse_pi", "threshold_grid"]

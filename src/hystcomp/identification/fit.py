@@ -8,16 +8,20 @@ Both fits are linear regressions once the thresholds are fixed (THEORY.md sectio
   :math:`u(k) = a\\,y(k) + \\sum_i b_i E_{r_i}[y](k) + c`, a :class:`~hystcomp.StopPIModel`
   that maps a desired output to the actuator input.
 
-The regressor row is :math:`\\varphi(k) = [x(k), O_{r_1}[x](k), \\dots, O_{r_n}[x](k), 1]`,
-computed over the whole record from the zero operator state (so the fitted model, run from its
-zero state, reproduces the fitted values); only rows ``start <= k < stop`` enter the criterion.
-The weights come from :class:`~hystcomp.identification.RWLS` (batch form by default, or the
-recursion), or, with ``monotone=True``, from the bounded least-squares problem on the same
-criterion with :math:`p_0, p_i \\ge 0` (resp. :math:`a, b_i \\ge 0`) solved by
-:func:`scipy.optimize.lsq_linear` (BVLS) on the triangular reduction of the system. Those
-constraints make the forward model monotone with every cumulative slope
-:math:`P_i \\ge p_0`, hence invertible when :math:`p_0 > 0`; the stop-form inverse is then
-monotone with non-increasing slopes and its play form is invertible when :math:`a > 0`.
+The generic fit is :func:`fit_model` (scikit-learn / sysidentpy style): a model *structure*
+supplies ``regressors(x)`` and ``from_params(theta)`` (for the PI models the row
+:math:`\\varphi(k) = [x(k), O_{r_1}[x](k), \\dots, O_{r_n}[x](k), 1]`, computed over the whole
+record from the zero operator state, so the fitted model run from its zero state reproduces the
+fitted values; only rows ``start <= k < stop`` enter the criterion), and an *estimator object*
+(:mod:`hystcomp.identification.estimators`) computes ``theta``: :class:`RWLS` (batch form or
+recursion), :class:`BoundedLS` or :class:`ConstrainedLS`.
+
+:func:`fit_pi` and :func:`fit_inverse_pi` are conveniences over it. Their ``monotone=True`` is
+``BoundedLS(lower=0, free=(-1,))``: :math:`p_0, p_i \\ge 0` (resp. :math:`a, b_i \\ge 0`),
+which makes the forward model monotone with every cumulative slope :math:`P_i \\ge p_0`, hence
+invertible when :math:`p_0 > 0`; the stop-form inverse is then monotone with non-increasing
+slopes and its play form is invertible when :math:`a > 0`. Any estimator can be passed as
+``estimator=`` instead.
 """
 
 from __future__ import annotations
@@ -26,17 +30,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
 from .._validation import as_float, as_int, as_signal, as_thresholds, as_vector, check_same_length
 from ..errors import ValidationError
 from ..metrics import fit_metrics
 from ..models import PIModel, StopPIModel
-from ..operators import PlayOperatorBank, StopOperatorBank
-from .batch import reduce_batch
+from .estimators import BoundedLS
 from .rwls import RWLS
 
-__all__ = ["FitResult", "fit_pi", "fit_inverse_pi", "threshold_grid"]
+__all__ = ["FitResult", "fit_model", "fit_pi", "fit_inverse_pi", "threshold_grid"]
 
 
 def threshold_grid(x, n_operators: int, span: float | None = None) -> np.ndarray:
@@ -86,18 +88,55 @@ class FitResult:
     settings: dict[str, Any] = field(default_factory=dict)
 
 
-def _fit(x, target, *, kind: str, n_operators, thresholds, span, start, stop, sample_weights,
-         forgetting_factor, initial_covariance, method, solver, monotone, x_unit, target_unit):
-    owner = "fit_pi" if kind == "pi" else "fit_inverse_pi"
-    xs = as_signal(x, "y" if kind == "inverse" else "u", owner)
-    ts = as_signal(target, "u" if kind == "inverse" else "y", owner)
-    check_same_length(xs, "u", ts, "y", owner)
-    n_total = xs.size
+def _window(n_total: int, start, stop, owner: str) -> tuple[int, int]:
     k0 = as_int(start, "start", owner, low=0, high=n_total - 1)
     k1 = n_total if stop is None else as_int(stop, "stop", owner, low=k0 + 1, high=n_total)
     if k1 - k0 < 2:
         raise ValidationError(f"the fit window of {owner} needs at least 2 samples; "
                               f"got start={k0}, stop={k1}")
+    return k0, k1
+
+
+def fit_model(structure, x, target, estimator=None, *, start: int = 0, stop: int | None = None,
+              sample_weights=None):
+    """Fit a model structure to a record with an estimator object; returns ``(model, theta)``.
+
+    Parameters
+    ----------
+    structure : model
+        Supplies ``regressors(x, start, stop) -> Phi`` and ``from_params(theta) -> model``
+        (e.g. ``PIModel.structure(thresholds)``).
+    x, target : array_like, shape (N,)
+        Regressor input and regression target (``u, y`` for a forward model, ``y, u`` for an
+        inverse).
+    estimator : object, default RWLS()
+        Anything with ``fit(Phi, y, weights) -> self`` and ``params_``: :class:`RWLS`,
+        :class:`BoundedLS`, :class:`ConstrainedLS`, your own.
+    start, stop : int
+        Fit window ``start <= k < stop`` (the regressors still run from sample 0).
+    sample_weights : array_like, shape (N,), optional
+        :math:`\\alpha_k > 0`.
+    """
+    owner = "fit_model"
+    xs = as_signal(x, "x", owner)
+    ts = as_signal(target, "target", owner)
+    check_same_length(xs, "x", ts, "target", owner)
+    k0, k1 = _window(xs.size, start, stop, owner)
+    w = None if sample_weights is None else as_vector(sample_weights, "sample_weights", owner,
+                                                      length=xs.size)[k0:k1]
+    est = RWLS() if estimator is None else estimator
+    theta = np.asarray(est.fit(structure.regressors(xs, k0, k1), ts[k0:k1], w).params_)
+    return structure.from_params(theta), theta
+
+
+def _fit(x, target, *, kind: str, n_operators, thresholds, span, start, stop, sample_weights,
+         forgetting_factor, initial_covariance, method, solver, monotone, estimator, x_unit,
+         target_unit):
+    owner = "fit_pi" if kind == "pi" else "fit_inverse_pi"
+    xs = as_signal(x, "y" if kind == "inverse" else "u", owner)
+    ts = as_signal(target, "u" if kind == "inverse" else "y", owner)
+    check_same_length(xs, "u", ts, "y", owner)
+    k0, k1 = _window(xs.size, start, stop, owner)
     if thresholds is None:
         r = threshold_grid(xs[k0:k1], n_operators, span)
         rule = "r_i = i/(n+1) * span, span = " + ("(max - min)/2 of the fitted regressor input"
@@ -110,40 +149,28 @@ def _fit(x, target, *, kind: str, n_operators, thresholds, span, start, stop, sa
     if monotone and method != "batch":
         raise ValidationError(f"monotone=True of {owner} needs method='batch' (bounded least "
                               f"squares has no recursive form); got method={method!r}")
-    w = None
     if sample_weights is not None:
-        w = as_vector(sample_weights, "sample_weights", owner, length=n_total)[k0:k1]
-    bank = PlayOperatorBank(r) if kind == "pi" else StopOperatorBank(r)
-    ops, _ = bank.run(xs)
-    Phi = np.empty((k1 - k0, r.size + 2))
-    Phi[:, 0] = xs[k0:k1]
-    Phi[:, 1:-1] = ops[k0:k1]
-    Phi[:, -1] = 1.0
-    del ops
-    est = RWLS(r.size + 2, forgetting_factor=forgetting_factor,
-               initial_covariance=initial_covariance, solver=solver)
-    if monotone:
-        Phi, y_fit, wv = est._rows(Phi, ts[k0:k1], w)
-        R, z = reduce_batch(Phi, y_fit, wv, est.forgetting_factor, est.initial_covariance,
-                            np.zeros(r.size + 2), solver)
-        lower = np.zeros(r.size + 2)
-        lower[-1] = -np.inf
-        theta = lsq_linear(R, z, bounds=(lower, np.inf), method="bvls").x
-    else:
-        theta = est.fit(Phi, ts[k0:k1], w, method=method).params_
-    linear, weights, offset = float(theta[0]), theta[1:-1], float(theta[-1])
-    if kind == "pi":
-        model = PIModel(linear, r, weights, offset, input_unit=x_unit, output_unit=target_unit)
-    else:
-        model = StopPIModel(linear, r, weights, offset, input_unit=x_unit,
-                            output_unit=target_unit)
+        as_vector(sample_weights, "sample_weights", owner, length=xs.size)
+    if estimator is None:
+        options = dict(forgetting_factor=forgetting_factor,
+                       initial_covariance=initial_covariance, solver=solver)
+        estimator = (BoundedLS(lower=0.0, free=(-1,), **options) if monotone
+                     else RWLS(method=method, **options))
+    cls = PIModel if kind == "pi" else StopPIModel
+    structure = cls.structure(r, input_unit=x_unit, output_unit=target_unit)
+    model, _ = fit_model(structure, xs, ts, estimator, start=k0, stop=k1,
+                         sample_weights=sample_weights)
     fitted = model(xs)
     settings = {
         "model": kind, "n_operators": int(r.size), "threshold_rule": rule,
         "threshold_span": float(r[-1] * (r.size + 1) / r.size) if rule != "given" else None,
-        "start": k0, "stop": k1, "forgetting_factor": est.forgetting_factor,
-        "initial_covariance": est.initial_covariance, "method": method, "solver": solver,
-        "monotone": bool(monotone), "sample_weights": sample_weights is not None,
+        "start": k0, "stop": k1,
+        "forgetting_factor": getattr(estimator, "forgetting_factor", None),
+        "initial_covariance": getattr(estimator, "initial_covariance", None),
+        "method": getattr(estimator, "method", "batch"),
+        "solver": getattr(estimator, "solver", None),
+        "monotone": isinstance(estimator, BoundedLS),
+        "sample_weights": sample_weights is not None,
     }
     return FitResult(model, fit_metrics(ts[k0:k1], fitted[k0:k1]), settings)
 
@@ -152,7 +179,7 @@ def fit_pi(u, y, *, n_operators: int = 20, thresholds=None, span: float | None =
            start: int = 0, stop: int | None = None, sample_weights=None,
            forgetting_factor: float = 1.0, initial_covariance: float = 1e4,
            method: str = "batch", solver: str = "qr", monotone: bool = False,
-           input_unit: str = "", output_unit: str = "") -> FitResult:
+           estimator=None, input_unit: str = "", output_unit: str = "") -> FitResult:
     """Fit a forward PI model (play form) :math:`y = p_0 u + \\sum_i p_i F_{r_i}[u] + c`.
 
     Parameters
@@ -172,7 +199,12 @@ def fit_pi(u, y, *, n_operators: int = 20, thresholds=None, span: float | None =
     forgetting_factor, initial_covariance, method, solver
         Passed to :class:`~hystcomp.identification.RWLS`.
     monotone : bool, default False
-        Constrain :math:`p_0, p_i \\ge 0` (monotone, invertible if :math:`p_0 > 0`).
+        Constrain :math:`p_0, p_i \\ge 0` (monotone, invertible if :math:`p_0 > 0`): the
+        estimator ``BoundedLS(lower=0, free=(-1,))``.
+    estimator : object, optional
+        An estimator object (:mod:`hystcomp.identification.estimators`) used instead of the
+        one built from ``forgetting_factor``, ``initial_covariance``, ``method``, ``solver``
+        and ``monotone``.
     input_unit, output_unit : str
 
     Returns
@@ -182,15 +214,15 @@ def fit_pi(u, y, *, n_operators: int = 20, thresholds=None, span: float | None =
     return _fit(u, y, kind="pi", n_operators=n_operators, thresholds=thresholds, span=span,
                 start=start, stop=stop, sample_weights=sample_weights,
                 forgetting_factor=forgetting_factor, initial_covariance=initial_covariance,
-                method=method, solver=solver, monotone=monotone, x_unit=input_unit,
-                target_unit=output_unit)
+                method=method, solver=solver, monotone=monotone, estimator=estimator,
+                x_unit=input_unit, target_unit=output_unit)
 
 
 def fit_inverse_pi(u, y, *, n_operators: int = 2000, thresholds=None, span: float | None = None,
                    start: int = 0, stop: int | None = None, sample_weights=None,
                    forgetting_factor: float = 1.0, initial_covariance: float = 1e4,
                    method: str = "batch", solver: str = "qr", monotone: bool = False,
-                   input_unit: str = "", output_unit: str = "") -> FitResult:
+                   estimator=None, input_unit: str = "", output_unit: str = "") -> FitResult:
     """Fit an inverse PI model directly: :math:`u = a y + \\sum_i b_i E_{r_i}[y] + c`.
 
     The regressors are stop operators of the measured output ``y`` (plus ``y`` itself and an
@@ -203,5 +235,5 @@ def fit_inverse_pi(u, y, *, n_operators: int = 2000, thresholds=None, span: floa
     return _fit(y, u, kind="inverse", n_operators=n_operators, thresholds=thresholds, span=span,
                 start=start, stop=stop, sample_weights=sample_weights,
                 forgetting_factor=forgetting_factor, initial_covariance=initial_covariance,
-                method=method, solver=solver, monotone=monotone, x_unit=output_unit,
-                target_unit=input_unit)
+                method=method, solver=solver, monotone=monotone, estimator=estimator,
+                x_unit=output_unit, target_unit=input_unit)

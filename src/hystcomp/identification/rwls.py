@@ -6,9 +6,10 @@ import numpy as np
 import scipy.linalg as sla
 
 from .._kernels import rwls as _k
-from .._validation import as_float, as_int, as_vector, check_same_length
+from .._validation import as_float, as_int, as_vector
 from ..errors import NotFittedError, ShapeError, ValidationError
 from .batch import BATCH_SOLVERS, solve_batch
+from .estimators import check_regression
 
 __all__ = ["RWLS"]
 
@@ -35,6 +36,10 @@ class RWLS:
         :math:`P(0)`. ``numpy.inf`` disables it.
     solver : {"qr", "seminormal"}, default "qr"
         Factorisation of the batch form, see :mod:`hystcomp.identification.batch`.
+    method : {"batch", "recursive"}, default "batch"
+        What :meth:`fit` computes when it is not given a method: the closed form or the
+        compiled recursion (so the estimator object carries the choice, see
+        :mod:`hystcomp.identification.estimators`).
 
     Attributes
     ----------
@@ -89,7 +94,8 @@ class RWLS:
 
     def __init__(self, n_params: int | None = None, forgetting_factor: float = 1.0,
                  initial_covariance: float = 1e4, initial_params=None,
-                 max_trace: float | None = None, solver: str = "qr") -> None:
+                 max_trace: float | None = None, solver: str = "qr",
+                 method: str = "batch") -> None:
         self.n_params = None if n_params is None else as_int(n_params, "n_params", _NAME, low=1)
         self.forgetting_factor = as_float(forgetting_factor, "forgetting_factor", _NAME)
         if not 0.0 < self.forgetting_factor <= 1.0:
@@ -109,6 +115,7 @@ class RWLS:
         if solver not in BATCH_SOLVERS:
             raise ValidationError(f"solver of RWLS must be one of {BATCH_SOLVERS}; got {solver!r}")
         self.solver = solver
+        self.method = self._check_method(method, "RWLS")
         self._P: np.ndarray | None = None
         self._R: np.ndarray | None = None
 
@@ -182,29 +189,9 @@ class RWLS:
 
     # -- estimation ----------------------------------------------------------------------
     def _rows(self, Phi, y, weights):
-        Phi = np.array(Phi, dtype=np.float64, copy=True)
-        if Phi.ndim == 1:
-            Phi = Phi[:, None] if self.n_params == 1 else Phi[None, :]
-        if Phi.ndim != 2:
-            raise ShapeError(f"Phi of RWLS must be 2-D (samples, n_params); got shape {Phi.shape}")
+        Phi, ys, w = check_regression(Phi, y, weights, _NAME, self.n_params)
         self._n(Phi.shape[1])
-        if not np.all(np.isfinite(Phi)):
-            k, i = np.argwhere(~np.isfinite(Phi))[0]
-            raise ValidationError(f"Phi of RWLS must be finite; got Phi[{k}, {i}] = {Phi[k, i]!r}")
-        ys = as_vector(y, "y", _NAME)
-        if ys.size != Phi.shape[0]:
-            raise ShapeError(f"Phi and y of RWLS must have the same number of samples; got Phi "
-                             f"of shape {Phi.shape} and y of shape {ys.shape}")
-        if weights is None:
-            w = np.ones(ys.size)
-        else:
-            w = as_vector(weights, "weights", _NAME)
-            check_same_length(ys, "y", w, "weights", _NAME)
-            bad = np.flatnonzero(w <= 0)
-            if bad.size:
-                raise ValidationError(f"weights of RWLS must be > 0; got weights[{bad[0]}] = "
-                                      f"{w[bad[0]]!r}")
-        return np.ascontiguousarray(Phi), ys, w
+        return Phi, ys, w
 
     def _run(self, Phi, y, w) -> float:
         S = self._materialise_covariance()
@@ -228,7 +215,14 @@ class RWLS:
         self.n_samples_ += 1
         return err
 
-    def fit(self, Phi, y, weights=None, method: str = "batch") -> "RWLS":
+    @staticmethod
+    def _check_method(method, owner: str) -> str:
+        if method not in ("batch", "recursive"):
+            raise ValidationError(f"method of {owner} must be 'batch' or 'recursive'; "
+                                  f"got {method!r}")
+        return method
+
+    def fit(self, Phi, y, weights=None, method: str | None = None) -> "RWLS":
         """Estimate from the prior over all rows of ``Phi``; returns ``self``.
 
         Parameters
@@ -238,13 +232,11 @@ class RWLS:
         y : array_like, shape (N,)
         weights : array_like, shape (N,), optional
             Sample weights :math:`\\alpha_k > 0`; ones by default.
-        method : {"batch", "recursive"}
-            ``"batch"``: the closed form (matrix-matrix work; default). ``"recursive"``: the
-            compiled recursion, sample by sample.
+        method : {"batch", "recursive"}, optional
+            ``"batch"``: the closed form (matrix-matrix work). ``"recursive"``: the
+            compiled recursion, sample by sample. Default: the estimator's ``method``.
         """
-        if method not in ("batch", "recursive"):
-            raise ValidationError(f"method of RWLS.fit must be 'batch' or 'recursive'; "
-                                  f"got {method!r}")
+        method = self.method if method is None else self._check_method(method, "RWLS.fit")
         Phi, ys, w = self._rows(Phi, y, weights)
         self.reset()
         if method == "recursive":

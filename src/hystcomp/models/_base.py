@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import as_float, as_thresholds, as_vector, check_same_length
+from .._validation import as_float, as_signal, as_thresholds, as_vector, check_same_length
 from ..contract import Kernel
 from ..model_io import number_field, number_list, str_field
 from ..operators import StreamingEvaluator
@@ -46,6 +46,39 @@ class OperatorSuperposition(StreamingEvaluator):
         s = self._checked_state(state, True)
         return Kernel(self._kernel_step, (self.thresholds, self.weights, self._linear,
                                           self.offset), self._flat_state(s))
+
+    # -- identification (the model side of hystcomp.identification.fit_model) ------------
+    @classmethod
+    def structure(cls, thresholds, *, input_unit: str = "", output_unit: str = ""):
+        """A model with these thresholds and zero weights: the structure a fit fills in."""
+        r = as_thresholds(thresholds, "thresholds", cls.__name__)
+        return cls(0.0, r, np.zeros(r.size), 0.0, input_unit=input_unit,
+                   output_unit=output_unit)
+
+    def regressors(self, x, start: int = 0, stop: int | None = None) -> np.ndarray:
+        """Rows ``start <= k < stop`` of the regressor matrix, shape ``(stop - start, n + 2)``.
+
+        .. math:: \\varphi(k) = [x(k),\\ O_{r_1}[x](k), \\dots, O_{r_n}[x](k),\\ 1]
+
+        with the operators (play or stop, of this model's thresholds) run over the whole ``x``
+        from their zero state, so the parameters ``theta = [linear, w_1..w_n, offset]`` give
+        ``y = Phi theta`` exactly as :meth:`from_params` run from its zero state.
+        """
+        xs = as_signal(x, "x", type(self).__name__)
+        stop = xs.size if stop is None else stop
+        ops, _ = self._bank(self.thresholds).run(xs)
+        Phi = np.empty((stop - start, self.n_operators + 2))
+        Phi[:, 0] = xs[start:stop]
+        Phi[:, 1:-1] = ops[start:stop]
+        Phi[:, -1] = 1.0
+        return Phi
+
+    def from_params(self, theta):
+        """The model with this structure (thresholds, units) and ``theta`` as in
+        :meth:`regressors`: ``[linear, w_1..w_n, offset]``."""
+        t = as_vector(theta, "theta", type(self).__name__, length=self.n_operators + 2)
+        return type(self)(float(t[0]), self.thresholds, t[1:-1], float(t[-1]),
+                          input_unit=self.input_unit, output_unit=self.output_unit)
 
     def to_dict(self) -> dict:
         """The model-file fields (:mod:`hystcomp.model_io`): ``linear_weight``,

@@ -8,6 +8,7 @@ from .._kernels import operators as _k
 from .._validation import as_state_vector, as_vector
 from ..errors import InversionError
 from ..model_io import register_model
+from ..operators import PlayOperatorBank
 from ._base import OperatorSuperposition
 
 __all__ = ["PIModel"]
@@ -59,6 +60,7 @@ class PIModel(OperatorSuperposition):
 
     _linear_name = "p0"
     _kernel_step = staticmethod(_k.play_model_step)
+    _bank = PlayOperatorBank
 
     def __init__(self, p0: float, thresholds, weights, offset: float = 0.0, *,
                  input_unit: str = "", output_unit: str = "") -> None:
@@ -124,6 +126,19 @@ class PIModel(OperatorSuperposition):
         except InversionError:
             return False
         return True
+
+    def invertibility_constraints(self, margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, b)`` with ``A theta >= b`` iff every cumulative slope ``P_i >= margin``.
+
+        For ``theta = [p0, p_1..p_n, c]`` (:meth:`regressors`): row ``i`` sums
+        ``p0 + p_1 + ... + p_i`` (``i = 0..n``). A margin > 0 makes the fitted model
+        invertible (:meth:`check_invertible`); use with
+        :class:`~hystcomp.identification.ConstrainedLS`.
+        """
+        n = self.n_operators
+        A = np.zeros((n + 1, n + 2))
+        A[:, :n + 1] = np.tril(np.ones((n + 1, n + 1)))
+        return A, np.full(n + 1, float(margin))
 
     def inverse(self) -> "PIModel":
         """The analytical inverse (Krejčí & Kuhnen 2001), again a play-form PI model.

@@ -7,7 +7,7 @@ import numpy as np
 from .._kernels import operators as _k
 from .._validation import as_vector
 from ..model_io import register_model
-from ..operators import StopState, as_stop_state
+from ..operators import StopOperatorBank, StopState, as_stop_state
 from ._base import OperatorSuperposition
 from .pi import PIModel
 
@@ -50,6 +50,7 @@ class StopPIModel(OperatorSuperposition):
     """
 
     _kernel_step = staticmethod(_k.stop_model_step)
+    _bank = StopOperatorBank
 
     def __init__(self, linear_weight: float, thresholds, weights, offset: float = 0.0, *,
                  input_unit: str = "", output_unit: str = "") -> None:
@@ -89,6 +90,16 @@ class StopPIModel(OperatorSuperposition):
         return PIModel(self.linear_weight + float(np.sum(self.weights)), self.thresholds,
                        -self.weights, self.offset, input_unit=self.input_unit,
                        output_unit=self.output_unit)
+
+    def invertibility_constraints(self, margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, b)`` with ``A theta >= b`` iff every cumulative slope of the play form is
+        ``>= margin``: for ``theta = [a, b_1..b_n, c]``, :math:`P_i = a + \\sum_{j > i} b_j`
+        (``i = 0..n``). Use with :class:`~hystcomp.identification.ConstrainedLS`."""
+        n = self.n_operators
+        A = np.zeros((n + 1, n + 2))
+        A[:, 0] = 1.0
+        A[:, 1:n + 1] = np.triu(np.ones((n + 1, n)))
+        return A, np.full(n + 1, float(margin))
 
     def check_invertible(self) -> None:
         """Raise :class:`~hystcomp.errors.InversionError` unless the play form is invertible."""
