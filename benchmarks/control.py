@@ -5,8 +5,10 @@ Setup: ``MSMAActuator(seed=1)``, an identification experiment recorded from its 
 inverse fitted to it (:func:`hystcomp.experiments.identify_inverse`). Hybrid controller
 ``sat(PI^-1[yd] + PID(0.3, 200, 0))`` on ``[0, 0.7]`` T, Ts = 1e-4 s.
 
-1. µs per streaming ``HybridController.step`` from Python (target <= 10 µs, i.e. a 100 kHz loop),
-   against the same step written with numpy per sample.
+1. µs per streaming step from Python, target <= 3 µs: ``HybridController.step`` (checked) and
+   ``step_unchecked``, and the 2000-operator inverse model alone through its kernel (the
+   documented fast path) and through the checked ``model.step(x, state)``; against the hybrid
+   step written with numpy per sample.
 2. Particle-samples per second of the batched closed loop ``simulate_batch`` against the plant's
    own batch ``simulate`` (the cost floor per sample; target: within 1.5x) and against a
    per-particle Python loop over ``controller.step`` / ``plant.step`` (target: >= 50x), all
@@ -70,12 +72,37 @@ def bench_streaming(plant, inverse, hybrid, n_steps: int = 20000) -> None:
             integ += ki_ts * err
             _ = min(0.7, max(0.0, ff + kp * err + integ))
 
+    def stream_unchecked():
+        hybrid.reset()
+        step = hybrid.step_unchecked
+        for rk, yk in pairs:
+            step(rk, yk)
+
+    kern = inverse.kernel()
+
+    def model_kernel():
+        s, step, params = kern.fresh_state(), kern.step, kern.params
+        for rk in ref:
+            step(rk, params, s)
+
+    def model_checked():
+        s = inverse.initial_state()
+        for rk in ref[: n_steps // 10]:
+            _, s = inverse.step(rk, s)
+
     t_fast = median_time(stream, REPEATS) / n_steps * 1e6
+    t_unchecked = median_time(stream_unchecked, REPEATS) / n_steps * 1e6
+    t_kernel = median_time(model_kernel, REPEATS) / n_steps * 1e6
+    t_model = median_time(model_checked, REPEATS) / (n_steps // 10) * 1e6
     t_np = median_time(numpy_stream, REPEATS) / (n_steps // 10) * 1e6
     print(f"streaming HybridController.step, {inverse.n_operators} stop operators, "
           f"{n_steps} steps:")
-    print(f"  {t_fast:8.2f} µs/step   (target <= 10 µs -> max loop rate {1e3 / t_fast:.0f} kHz)")
+    print(f"  {t_fast:8.2f} µs/step   (target <= 3 µs -> max loop rate {1e3 / t_fast:.0f} kHz)")
+    print(f"  {t_unchecked:8.2f} µs/step   step_unchecked (no input checks)")
     print(f"  {t_np:8.2f} µs/step   numpy per-step baseline  -> {t_np / t_fast:.1f}x faster")
+    print(f"streaming the {inverse.n_operators}-operator inverse model alone:")
+    print(f"  {t_kernel:8.2f} µs/step   its kernel, kernel.step(x, params, state) (target <= 3 µs)")
+    print(f"  {t_model:8.2f} µs/step   checked model.step(x, state) (returns a new state)")
 
 
 def bench_batch(plant, hybrid, m: int = 32, n: int = 10000, m_python: int = 2) -> None:

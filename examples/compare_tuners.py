@@ -1,8 +1,8 @@
 """Crossover PSO vs classical PSO vs hand tuning on the MSMA hybrid-control tuning problem.
 
 For each swarm seed 0..S-1 both optimisers run at the paper's setting (N = 8, 50 iterations,
-10,000 samples) from the hand-tuned gains, on the same problem (:mod:`hystcomp.tuning.problems`:
-identified 2000-operator inverse, 1 µm measurement noise with common random numbers, and by
+10,000 samples) from the hand-tuned gains, on the same problem
+(:mod:`hystcomp.reproduce.tuning_problem`: identified 2000-operator inverse, 1 µm measurement noise with common random numbers, and by
 default the paper's 0.02 mm random interference, seed 0). The final costs (tracking MSE, mm^2)
 are summarised by median, min, quartiles and max, printed as a table and written to
 ``OUT/compare_tuners.json`` and ``OUT/compare_tuners.png`` (box plot, hand tuning as a line).
@@ -23,7 +23,7 @@ import numpy as np
 
 from hystcomp._atomic import atomic_write
 from hystcomp.tuning import crossover_pso, evaluate_gains, pso
-from hystcomp.tuning.problems import msma_tuning_problem
+from hystcomp.reproduce.tuning_problem import msma_tuning_problem
 
 
 def summary(values: np.ndarray) -> dict[str, float]:

@@ -48,7 +48,7 @@ def tune(plant_name, model_path, method, particles, iterations, seed, disturbanc
     from .._atomic import atomic_write
     from ..model_io import load_model
     from ..tuning import crossover_pso, evaluate_gains, plot_convergence, pso
-    from ..tuning.problems import msma_tuning_problem
+    from ..reproduce.tuning_problem import msma_tuning_problem
 
     if method == "crossover-pso" and particles % 2:
         raise click.BadParameter(f"must be even for crossover-pso; got {particles}",

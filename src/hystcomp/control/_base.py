@@ -38,9 +38,12 @@ class CompiledController:
 
     def step(self, reference_k: float, measurement_k: float) -> float:
         """One sample: the command ``u(k)`` for ``r(k)`` and the latest measurement."""
-        name = type(self).__name__
-        r = as_float(reference_k, "reference_k", name)
-        y = as_float(measurement_k, "measurement_k", name)
+        r, y = reference_k, measurement_k
+        # x - x is 0.0 exactly for a finite float and NaN for NaN or +-inf
+        if type(r) is not float or type(y) is not float or r - r != 0.0 or y - y != 0.0:
+            name = type(self).__name__
+            r = as_float(r, "reference_k", name)
+            y = as_float(y, "measurement_k", name)
         return self._step(r, y, self._params, self._state)
 
     def step_unchecked(self, reference_k: float, measurement_k: float) -> float:

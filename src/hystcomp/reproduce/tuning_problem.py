@@ -1,6 +1,7 @@
 """The MSMA hybrid-control tuning problem used by the CLI, the benchmark and the comparison.
 
-It is the tuning stage of ``hystcomp reproduce`` on its own: plant, identification, reference,
+It is the tuning stage of ``hystcomp reproduce`` on its own (so it lives in the paper study,
+not in :mod:`hystcomp.tuning`, which never imports the study): plant, identification, reference,
 hand-tuned gains and bounds all come from the shipped reproduction config
 (``hystcomp/reproduce/default.toml``, see :mod:`hystcomp.reproduce.setup`): the
 :class:`~hystcomp.plants.MSMAActuator` (0..0.7 T, mm, 1 µm noise, Ts = 1e-4 s), an inverse
@@ -62,10 +63,10 @@ def msma_tuning_problem(inverse_model: Any = None, *, duration: float = 1.0,
     n_operators : int, default 2000
         Stop operators of the identified inverse (only without ``inverse_model``).
     """
-    from ..reproduce.config import load_config
-    from ..reproduce.setup import (gain_bounds, identify, make_hybrid, make_interference,
-                                   make_plant, make_reference)
-    from .objective import closed_loop_objective
+    from ..tuning import closed_loop_objective
+    from .config import load_config
+    from .setup import (gain_bounds, identify, make_hybrid, make_interference, make_plant,
+                        make_reference)
 
     ts = load_config()["plant"]["sample_time"]
     samples = max(10, int(round(duration / ts)))
