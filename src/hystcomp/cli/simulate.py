@@ -74,16 +74,18 @@ def _disturbance(spec: str | None, t: np.ndarray, ts: float, seed: int) -> np.nd
     return random_interference(amplitude, ts, t.size * ts, seed=seed).values
 
 
-def _plant_and_inverse(name: str, model, sample_time: float, seed: int):
-    """The plant and the inverse model (desired output -> input) for the feedforward.
+def _plant_and_feedforward(name: str, model, sample_time: float, seed: int):
+    """The plant and the inverse feedforward (desired output -> input).
 
     ``msma``: ``MSMAActuator(sample_time=Ts)``; a ``StopPIModel`` in the file is an inverse
     identified from data (``hystcomp identify --model inverse-pi``) and is used as it is; a
-    forward ``PIModel`` (``--model pi``) is inverted analytically. ``pi``: the file must hold a
-    forward ``PIModel``; it *is* the plant and its analytical inverse the feedforward. Model
-    units, when recorded, must match the plant: the inverse maps its output unit to its input
-    unit.
+    forward ``PIModel`` (``--model pi``) is inverted analytically
+    (:meth:`InverseFeedforward.from_model`, started consistently with the model at rest).
+    ``pi``: the file must hold a forward ``PIModel``; it *is* the plant and its analytical
+    inverse the feedforward. Model units, when recorded, must match the plant: the inverse
+    maps its output unit to its input unit.
     """
+    from ..control import InverseFeedforward
     from ..errors import ConfigError
     from ..models import PIModel
     from ..plants import MSMAActuator, PIPlant
@@ -95,13 +97,14 @@ def _plant_and_inverse(name: str, model, sample_time: float, seed: int):
         plant = PIPlant(model, seed=seed)
     else:
         plant = MSMAActuator(sample_time=sample_time, seed=seed)
-    inverse = model.inverse() if isinstance(model, PIModel) else model
+    ff = (InverseFeedforward.from_model(model) if isinstance(model, PIModel)
+          else InverseFeedforward(model))
     wanted = (plant.output_unit, plant.input_unit)
-    got = (inverse.input_unit, inverse.output_unit)
+    got = (ff.inverse_model.input_unit, ff.inverse_model.output_unit)
     if any(g and g != w for g, w in zip(got, wanted)):
         raise ConfigError(f"--model: the inverse must map {wanted[0]} to {wanted[1]} for plant "
                           f"{name!r}; the model file gives {got[0] or '?'} to {got[1] or '?'}")
-    return plant, inverse
+    return plant, ff
 
 
 def _save_png(fig, path: Path) -> None:
@@ -153,19 +156,19 @@ def simulate(plant_name, controller_name, model_path, reference_spec, amplitude,
              out_dir) -> None:
     """Simulate open-loop or hybrid control; print the metrics, write 3 PNGs and signals.csv."""
     from .._atomic import atomic_write
-    from ..control import PID, HybridController, InverseFeedforward
+    from ..control import PID, HybridController
     from ..simulate import simulate as run
 
     from ..model_io import load_model
 
     t, yd, ts = _reference(reference_spec, amplitude, minimum, frequency, duration, sample_time)
     d = _disturbance(disturbance_spec, t, ts, seed)
-    plant, inverse = _plant_and_inverse(plant_name, load_model(model_path), ts, seed + 1)
+    plant, feedforward = _plant_and_feedforward(plant_name, load_model(model_path), ts, seed + 1)
     if controller_name == "open-loop":
-        controller = InverseFeedforward(inverse)
+        controller = feedforward
     else:
         lo, hi = plant.input_range
-        controller = HybridController(inverse, PID(kp, ki, kd, ts), u_min=lo, u_max=hi)
+        controller = HybridController(feedforward, PID(kp, ki, kd, ts), u_min=lo, u_max=hi)
     result = run(plant, controller, yd, d, sample_time=ts, start=skip)
     unit = result.output_unit
     click.echo(f"{controller_name} control of {plant_name}, {t.size} samples"
