@@ -128,17 +128,27 @@ def as_signal(value: Any, name: str = "x", owner: str | None = None) -> np.ndarr
 def as_thresholds(value: Any, name: str = "thresholds", owner: str | None = None) -> np.ndarray:
     """Operator thresholds: finite, >= 0, strictly increasing, non-empty."""
     r = as_vector(value, name, owner)
-    where = _where(name, owner)
-    neg = np.flatnonzero(r < 0)
-    if neg.size:
-        i = int(neg[0])
-        raise ValidationError(f"{where} must be >= 0; got {name}[{i}] = {float(r[i])!r}")
-    bad = np.flatnonzero(np.diff(r) <= 0)
-    if bad.size:
-        i = int(bad[0]) + 1
-        raise ValidationError(f"{where} must be strictly increasing; got {name}[{i}] = "
-                              f"{float(r[i])!r} after {name}[{i - 1}] = {float(r[i - 1])!r}")
+    neg, dec = first_true(r < 0), first_increase_violation(r)
+    if neg is not None:
+        raise ValidationError(f"{_where(name, owner)} must be >= 0; got {name}[{neg}] = "
+                              f"{float(r[neg])!r}")
+    if dec is not None:
+        raise ValidationError(f"{_where(name, owner)} must be strictly increasing; got "
+                              f"{name}[{dec}] = {float(r[dec])!r} after {name}[{dec - 1}] = "
+                              f"{float(r[dec - 1])!r}")
     return r
+
+
+def first_true(mask: np.ndarray) -> int | None:
+    """Index of the first True entry of a boolean array, or None."""
+    hits = np.flatnonzero(mask)
+    return int(hits[0]) if hits.size else None
+
+
+def first_increase_violation(values: np.ndarray) -> int | None:
+    """First index ``i >= 1`` with ``values[i] <= values[i - 1]``, or None (strictly increasing)."""
+    i = first_true(np.diff(values) <= 0)
+    return None if i is None else i + 1
 
 
 def check_same_length(a: np.ndarray, a_name: str, b: np.ndarray, b_name: str,

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validation import as_float
+from ._validation import as_float, first_increase_violation, first_true
 from .errors import DataFileError, ValidationError
 
 __all__ = ["Dataset", "load_csv", "load_npz", "file_sha256"]
@@ -40,13 +40,11 @@ def _check_record(t, u, y, source: str, rows=None) -> None:
     if t.size < 2:
         raise DataFileError(f"{source}: a record needs at least 2 samples; got {t.size}")
     for name, arr in (("t", t), ("u", u), ("y", y)):
-        bad = np.flatnonzero(~np.isfinite(arr))
-        if bad.size:
-            i = int(bad[0])
+        i = first_true(~np.isfinite(arr))
+        if i is not None:
             raise DataFileError(f"{source}: {row(i)}: {name} is not finite ({arr[i]!r})")
-    bad = np.flatnonzero(np.diff(t) <= 0)
-    if bad.size:
-        i = int(bad[0]) + 1
+    i = first_increase_violation(t)
+    if i is not None:
         raise DataFileError(f"{source}: {row(i)}: time must be strictly increasing; got "
                             f"t = {t[i]!r} after t = {t[i - 1]!r}")
 

@@ -15,13 +15,12 @@ written with ``repr`` precision, so loading gives bitwise the same values. Write
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
 from typing import Any
 
-from ._atomic import atomic_write
+from ._jsonfile import read_versioned_json, write_json_document
 from .errors import DataFileError
 
 __all__ = ["GAINS_SCHEMA_VERSION", "save_gains", "load_gains"]
@@ -59,12 +58,7 @@ def save_gains(path: str | os.PathLike, *, kp: float, ki: float, kd: float,
     for key in ("kp", "ki", "kd", "sample_time", "tracking_time", "u_min", "u_max"):
         if doc[key] is not None:
             doc[key] = float(doc[key])
-    try:
-        text = json.dumps(doc, indent=1, allow_nan=False)
-    except (TypeError, ValueError) as exc:
-        raise DataFileError(f"provenance of save_gains must be JSON-serialisable with finite "
-                            f"numbers; {exc}") from None
-    return atomic_write(path, text + "\n")
+    return write_json_document(path, doc, "save_gains")
 
 
 def _check(doc: dict, p: Path) -> None:
@@ -106,20 +100,7 @@ def load_gains(path: str | os.PathLike) -> dict[str, Any]:
         field that breaks its rule; the message names the file and the field.
     """
     p = Path(path)
-    if not p.is_file():
-        raise DataFileError(f"{p}: no such gains file")
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise DataFileError(f"{p}: not a text (UTF-8) file") from None
-    except (json.JSONDecodeError, RecursionError, ValueError) as exc:
-        raise DataFileError(f"{p}: corrupt gains file: {exc}") from None
-    if not isinstance(doc, dict) or doc.get("format") != _FORMAT:
-        raise DataFileError(f"{p}: not a hystcomp gains file (missing \"format\": "
-                            f"\"{_FORMAT}\")")
-    if doc.get("schema_version") != GAINS_SCHEMA_VERSION:
-        raise DataFileError(f"{p}: incompatible schema_version {doc.get('schema_version')!r}; "
-                            f"this hystcomp reads schema_version {GAINS_SCHEMA_VERSION}")
+    doc = read_versioned_json(p, "gains", _FORMAT, GAINS_SCHEMA_VERSION)
     doc.setdefault("provenance", {})
     _check(doc, p)
     return doc

@@ -21,13 +21,12 @@ bitwise the same parameters. Writes are atomic (:func:`hystcomp._atomic.atomic_w
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
 from typing import Any
 
-from ._atomic import atomic_write
+from ._jsonfile import read_versioned_json, write_json_document
 from .errors import DataFileError, HystcompError
 
 __all__ = ["SCHEMA_VERSION", "save_model", "load_model", "read_provenance", "register_model",
@@ -92,33 +91,11 @@ def save_model(model: Any, path: str | os.PathLike,
         raise ValueError(f"to_dict() of {kind} must not use the reserved keys {clash}")
     doc = {"format": _FORMAT, "schema_version": SCHEMA_VERSION, "model_type": kind, **fields,
            "provenance": dict(provenance or {})}
-    try:
-        text = json.dumps(doc, indent=1, allow_nan=False)
-    except (TypeError, ValueError) as exc:
-        raise DataFileError(f"provenance of save_model must be JSON-serialisable with finite "
-                            f"numbers; {exc}") from None
-    return atomic_write(path, text + "\n")
+    return write_json_document(path, doc, "save_model")
 
 
 def _read(path) -> dict:
-    p = Path(path)
-    if not p.is_file():
-        raise DataFileError(f"{p}: no such model file")
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise DataFileError(f"{p}: not a text (UTF-8) file") from None
-    except json.JSONDecodeError as exc:
-        raise DataFileError(f"{p}: corrupt model file: invalid JSON at line {exc.lineno}, "
-                            f"column {exc.colno} ({exc.msg})") from None
-    if not isinstance(doc, dict) or doc.get("format") != _FORMAT:
-        raise DataFileError(f"{p}: not a hystcomp model file (missing \"format\": "
-                            f"\"{_FORMAT}\")")
-    version = doc.get("schema_version")
-    if version != SCHEMA_VERSION:
-        raise DataFileError(f"{p}: incompatible schema_version {version!r}; this hystcomp reads "
-                            f"schema_version {SCHEMA_VERSION}")
-    return doc
+    return read_versioned_json(path, "model", _FORMAT, SCHEMA_VERSION)
 
 
 def _field(doc: dict, key: str, kinds) -> Any:

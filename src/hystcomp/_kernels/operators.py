@@ -50,17 +50,27 @@ def stop_bank_run(x, x_prev, thresholds, e, out):
     return x_prev
 
 
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def _weighted_sum(operator, v, thresholds, weights, s):
+    """sum_i weights_i O_{r_i}(k) for one sample, updating the operator states ``s``.
+
+    ``operator(v, r, s_i)`` is :func:`play_value` (``v = x(k)``) or :func:`stop_value`
+    (``v = x(k) - x(k-1)``); inlined, so each sum kernel compiles to its own plain loop.
+    """
+    acc = 0.0
+    for i in range(thresholds.size):
+        si = operator(v, thresholds[i], s[i])
+        s[i] = si
+        acc += weights[i] * si
+    return acc
+
+
 @nb.njit(cache=True, fastmath=FASTMATH)
 def play_sum_run(x, thresholds, weights, linear, offset, z, y):
     """y(k) = linear*x(k) + sum_i weights_i F_{r_i}[x](k) + offset (PI model, play form)."""
     for k in range(x.size):
         xk = x[k]
-        acc = 0.0
-        for i in range(thresholds.size):
-            zi = play_value(xk, thresholds[i], z[i])
-            z[i] = zi
-            acc += weights[i] * zi
-        y[k] = linear * xk + acc + offset
+        y[k] = linear * xk + _weighted_sum(play_value, xk, thresholds, weights, z) + offset
 
 
 @nb.njit(cache=True, fastmath=FASTMATH)
@@ -68,13 +78,8 @@ def stop_sum_run(x, x_prev, thresholds, weights, linear, offset, e, y):
     """y(k) = linear*x(k) + sum_i weights_i E_{r_i}[x](k) + offset (stop form). Returns last x."""
     for k in range(x.size):
         xk = x[k]
-        dx = xk - x_prev
-        acc = 0.0
-        for i in range(thresholds.size):
-            ei = stop_value(dx, thresholds[i], e[i])
-            e[i] = ei
-            acc += weights[i] * ei
-        y[k] = linear * xk + acc + offset
+        y[k] = linear * xk + _weighted_sum(stop_value, xk - x_prev, thresholds, weights, e) \
+            + offset
         x_prev = xk
     return x_prev
 

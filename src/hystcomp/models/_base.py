@@ -10,8 +10,16 @@ from ..model_io import number_field, number_list, str_field
 from ..operators import StreamingEvaluator
 
 
+def linear_weight_property(doc: str) -> property:
+    """The linear weight under its public name (``PIModel.p0``, ``StopPIModel.linear_weight``)."""
+    return property(lambda self: self._linear, doc=doc)
+
+
 class OperatorSuperposition(StreamingEvaluator):
-    """Common part of ``linear*x + sum_i w_i O_{r_i}[x] + offset`` models (O = play or stop)."""
+    """Common part of ``linear*x + sum_i w_i O_{r_i}[x] + offset`` models (O = play or stop).
+
+    Subclasses set ``_family = (operator bank class, model kernel)``.
+    """
 
     _linear_name = "linear_weight"
 
@@ -44,8 +52,8 @@ class OperatorSuperposition(StreamingEvaluator):
         Stepping the kernel is the unchecked fast path of :meth:`step`, bitwise equal to it.
         """
         s = self._checked_state(state, True)
-        return Kernel(self._kernel_step, (self.thresholds, self.weights, self._linear,
-                                          self.offset), self._flat_state(s))
+        return Kernel(self._family[1], (self.thresholds, self.weights, self._linear,
+                                        self.offset), self._flat_state(s))
 
     # -- identification (the model side of hystcomp.identification.fit_model) ------------
     @classmethod
@@ -66,7 +74,7 @@ class OperatorSuperposition(StreamingEvaluator):
         """
         xs = as_signal(x, "x", type(self).__name__)
         stop = xs.size if stop is None else stop
-        ops, _ = self._bank(self.thresholds).run(xs)
+        ops, _ = self._family[0](self.thresholds).run(xs)
         Phi = np.empty((stop - start, self.n_operators + 2))
         Phi[:, 0] = xs[start:stop]
         Phi[:, 1:-1] = ops[start:stop]

@@ -9,7 +9,7 @@ from .._validation import as_state_vector, as_vector
 from ..errors import InversionError
 from ..model_io import register_model
 from ..operators import PlayOperatorBank
-from ._base import OperatorSuperposition
+from ._base import OperatorSuperposition, linear_weight_property
 
 __all__ = ["PIModel"]
 
@@ -59,17 +59,13 @@ class PIModel(OperatorSuperposition):
     """
 
     _linear_name = "p0"
-    _kernel_step = staticmethod(_k.play_model_step)
-    _bank = PlayOperatorBank
+    _family = (PlayOperatorBank, _k.play_model_step)
 
     def __init__(self, p0: float, thresholds, weights, offset: float = 0.0, *,
                  input_unit: str = "", output_unit: str = "") -> None:
         super().__init__(p0, thresholds, weights, offset, input_unit, output_unit)
 
-    @property
-    def p0(self) -> float:
-        """Linear weight :math:`p_0`."""
-        return self._linear
+    p0 = linear_weight_property("Linear weight :math:`p_0`.")
 
     # -- evaluation ---------------------------------------------------------------------
     def initial_state(self) -> np.ndarray:

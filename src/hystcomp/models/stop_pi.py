@@ -8,7 +8,7 @@ from .._kernels import operators as _k
 from .._validation import as_vector
 from ..model_io import register_model
 from ..operators import StopOperatorBank, StopState, as_stop_state
-from ._base import OperatorSuperposition
+from ._base import OperatorSuperposition, linear_weight_property
 from .pi import PIModel
 
 __all__ = ["StopPIModel"]
@@ -49,17 +49,13 @@ class StopPIModel(OperatorSuperposition):
     [0.0, 1.5, -0.5]
     """
 
-    _kernel_step = staticmethod(_k.stop_model_step)
-    _bank = StopOperatorBank
+    _family = (StopOperatorBank, _k.stop_model_step)
 
     def __init__(self, linear_weight: float, thresholds, weights, offset: float = 0.0, *,
                  input_unit: str = "", output_unit: str = "") -> None:
         super().__init__(linear_weight, thresholds, weights, offset, input_unit, output_unit)
 
-    @property
-    def linear_weight(self) -> float:
-        """:math:`a`."""
-        return self._linear
+    linear_weight = linear_weight_property("The linear weight :math:`a`.")
 
     def initial_state(self) -> StopState:
         """The zero state."""

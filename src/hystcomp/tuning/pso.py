@@ -42,26 +42,10 @@ def pso(objective: Objective, x0: Any, bounds: Any, n_particles: int = 8, max_it
         Starting position inside ``bounds`` (for PID tuning the hand-tuned ``[Kp, Ki, Kd]``).
         Particle 0 starts at ``x0`` and the others at ``x0 + init_spread (high - low) randn``
         clipped to the bounds. ``None`` draws all particles uniformly in the bounds.
-    bounds : array_like, shape (d, 2)
-        ``(low, high)`` pair per dimension, finite, ``low < high``.
+    bounds, max_iter, w, c1, c2, init_spread, vmax, seed, callback
+        As in :func:`~hystcomp.tuning.crossover_pso` (same defaults and checks).
     n_particles : int, default 8
-        Swarm size :math:`N \\ge 1`.
-    max_iter : int, default 50
-        Number of iterations after the initial evaluation (``>= 0``).
-    w, c1, c2 : float, default 0.7298, 1.49618, 1.49618
-        Inertia weight and acceleration constants, ``>= 0``. The defaults are the constriction
-        coefficients of Clerc & Kennedy (2002).
-    init_spread : float, default 0.1
-        Standard deviation of the initial positions around ``x0`` and of the initial velocities,
-        as a fraction of each bound's width; ``> 0``.
-    vmax : float, default 0.2
-        Velocity limit as a fraction of each bound's width:
-        :math:`|v_{ij}| \\le v_{max}(high_j - low_j)`; ``> 0``.
-    seed : None, int or numpy.random.Generator
-        Source of randomness; the same int seed gives a bitwise identical result.
-    callback : callable, optional
-        Called after every iteration with the intermediate :class:`TuningResult`; a truthy
-        return value stops the search.
+        Swarm size :math:`N \\ge 1` (no parity condition: there is no crossover).
 
     Returns
     -------

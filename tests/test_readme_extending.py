@@ -1,0 +1,43 @@
+"""The code of the README section "Extending hystcomp" runs, and does what it says."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def _block() -> str:
+    text = README.read_text(encoding="utf-8")
+    section = text.split("## Extending hystcomp", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"```python\n(.*?)```", section, flags=re.S)
+    assert len(blocks) == 1
+    return blocks[0]
+
+
+def test_readme_extending_block_runs(capsys):
+    ns: dict = {"__name__": "readme_extending"}
+    exec(compile(_block(), str(README), "exec"), ns)
+    out = capsys.readouterr().out
+    assert "PI + feedforward MSE" in out and "model file 2.5" in out
+    # the tuner found no worse a point than its start, and the loop result is the definition
+    start = ns["objective"](np.array([[0.2, 10.0]]))[0]
+    assert ns["cost"] <= start
+    ctrl, ref = ns["ctrl"], ns["ref"]
+    # an independent loop of the three definitions (noise-free plant)
+    quiet = ns["BacklashLag"]()
+    y = ns["hc"].simulate(quiet, ctrl, ref).y
+    a, b = np.exp(-1e-3 / 5e-3), 0.05
+    z = x = integ = 0.0
+    ym, expect = ref[0], []
+    for r in ref:
+        integ += 10.0 * 1e-3 * (r - ym)
+        u = r + 0.2 * (r - ym) + integ
+        z = max(u - b, min(u + b, z))
+        x = a * x + (1 - a) * z
+        expect.append(x)
+        ym = x
+    np.testing.assert_allclose(y, expect, rtol=0, atol=1e-12)
