@@ -429,6 +429,9 @@ def _batch_compiled(plant, controller, lp: _Loop, theta: np.ndarray, keep: bool)
 
 
 def _batch_python(plant, controller, lp: _Loop, theta: np.ndarray, keep: bool, disturbance):
+    if not _has(controller, "with_params"):
+        raise TypeError("controller of simulate_batch must have with_params(theta) to run "
+                        f"with a Python-only plant or controller; got {type(controller).__name__}")
     rng = getattr(plant, "rng", None)
     rewind = rng.bit_generator.state if isinstance(rng, np.random.Generator) else None
     runs = []

@@ -141,7 +141,9 @@ class HammersteinPlant(CompiledPlant):
         Measurement noise of the composed plant.
     sample_time : float, optional
         The sample time the dynamics were discretised at (seconds); it becomes the loop's
-        sample time. None only when both dynamics are static.
+        sample time and loops refuse controllers made for another. With None (the default) the
+        plant declares none and loops cannot check it: give it whenever the dynamics are not
+        static (:class:`~hystcomp.plants.MSMAActuator` does).
     """
 
     def __init__(self, static_plant: CompiledPlant, dynamics: LinearDynamics,
