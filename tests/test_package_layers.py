@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import subprocess
 import sys
@@ -20,6 +21,7 @@ print(json.dumps(sorted(m for m in sys.modules if m.startswith("hystcomp."))))
 """
 
 
+@functools.cache
 def _loaded(name: str) -> list[str]:
     out = subprocess.run([sys.executable, "-c", _CODE % name], capture_output=True, text=True,
                          check=True, env={"PYTHONPATH": str(SRC), "PATH": ""})

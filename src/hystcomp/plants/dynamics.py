@@ -9,9 +9,9 @@ from scipy.linalg import expm
 
 from .._kernels import plants as _k
 from .._validation import as_float
-from ..errors import ShapeError, ValidationError
 from ..contract import Kernel
-from .base import CompiledPlant, check_sample_time
+from ..errors import ShapeError, ValidationError
+from .base import CompiledPlant
 
 __all__ = ["LinearDynamics", "HammersteinPlant"]
 

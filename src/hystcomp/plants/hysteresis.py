@@ -8,9 +8,9 @@ import numpy as np
 
 from .._kernels import plants as _k
 from .._validation import as_float, as_int, as_vector, check_same_length
-from ..errors import ValidationError
 from ..contract import Kernel
-from .base import CompiledPlant, check_sample_time
+from ..errors import ValidationError
+from .base import CompiledPlant
 
 __all__ = ["KPPlant", "PreisachPlant", "PIPlant", "BoucWenPlant", "triangular_grid"]
 
