@@ -273,7 +273,14 @@ def _engine(engine: str, plant, controller, owner: str) -> bool:
         raise ValidationError(f"engine='compiled' of {owner} needs a plant and a controller "
                               f"with kernel() (e.g. a CompiledPlant); got {type(plant).__name__}"
                               f" and {type(controller).__name__}")
-    return compiled and engine != "python"
+    if compiled and engine != "python":
+        return True
+    for role, obj, step in (("plant", plant, "step(u)"),
+                            ("controller", controller, "step(reference_k, measurement_k)")):
+        if not _has(obj, "reset", "step"):
+            raise TypeError(f"{role} of {owner} must have reset() and {step} to run on the "
+                            f"Python engine; got {type(obj).__name__}")
+    return False
 
 
 # -- single run -----------------------------------------------------------------------------
