@@ -122,9 +122,12 @@ class CContext:
         if not math.isfinite(v):
             raise ValidationError(f"a C literal must be finite; got {v!r}")
         if self.precision == "float":
-            text = repr(float(np.float32(v)))
-            text = text if ("e" in text or "." in text) else text + ".0"
-            return text + "f"
+            single = np.float32(v) if abs(v) <= float(np.finfo(np.float32).max) else np.inf
+            if not np.isfinite(single):
+                raise ValidationError(f"a parameter of magnitude {v!r} does not fit in a C "
+                                      f"float; use precision='double'")
+            text = str(single)  # numpy's shortest round-trip form of the single value
+            return (text if ("e" in text or "." in text) else text + ".0") + "f"
         text = repr(v)
         return text if ("e" in text or "." in text) else text + ".0"
 
