@@ -4,8 +4,8 @@ on 100,000 steps; float: within the bound derived in :func:`float_bound`)."""
 
 from __future__ import annotations
 
+import hashlib
 import json
-import math
 import shutil
 import subprocess
 
@@ -60,15 +60,20 @@ def sequences(n: int = N_STEPS, seed: int = 7) -> tuple[np.ndarray, np.ndarray]:
     return r, y
 
 
-def build(export: CExport, tmp_path):
-    """Compile the generated pair with the strict flags and its driver; returns the binary."""
-    folder = export.write(tmp_path / f"{export.name}_{export.precision}")
-    (folder / "driver.c").write_text(export.driver())
+def compile_folder(folder, name: str, driver: str):
+    """Compile ``<name>.c`` in ``folder`` with the strict flags and a driver; returns the binary."""
+    (folder / "driver.c").write_text(driver)
     exe = folder / "driver"
     proc = subprocess.run([CC, *CFLAGS, "-o", str(exe), str(folder / "driver.c"),
-                           str(folder / f"{export.name}.c")], capture_output=True, text=True)
+                           str(folder / f"{name}.c")], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     return exe
+
+
+def build(export: CExport, tmp_path):
+    """Write and compile a generated pair with its driver; returns the binary."""
+    folder = export.write(tmp_path / f"{export.name}_{export.precision}")
+    return compile_folder(folder, export.name, export.driver())
 
 
 def run_c(exe, r: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -111,12 +116,15 @@ def float_bound(model, r, y=None, controller=None, initial=None, pid_state_max=0
     * sum of n + 2 terms of total magnitude S = A X + W (X + R) + c: (n + 4) u S with the
       rounding of the weights and products, plus A u X through the rounded input, plus W dz.
 
-    Hybrid: e = r - y has error de <= 3u (X + Y); with M a bound on the magnitude of the terms
-    of v = ff + kp e + I + d, one sample adds at most
-    q = (|kp| 2 + |Ki Ts| + 4 |Kd/Ts|) de + dff_max + 8u M to the stored integral / PID output
-    (back-calculation with Ts/T_t <= 1 and the incremental reset only contract it), so
-    du(k) <= dff(k) + (|kp| + 2|Kd/Ts|) de + 8u M + (k + 1) q. It assumes that no saturation
-    or anti-windup test decides differently in float (a crossing within round-off).
+    Hybrid: e = r - y has error de <= 3u (X + Y); M bounds the terms of v = ff + kp e + I + d
+    and L the limits. One sample's error outside the stored state is at most
+    t1 = dff_max + (|kp| + 2 |Kd/Ts|) de + 8u M + u L. The stored state accumulates per sample
+    at most q = |Ki Ts| de + 3u (|Ki Ts| E + I_max) (positional: I += Ki Ts e) or
+    q = (2 |kp| + |Ki Ts| + 4 |Kd/Ts|) de + 8u M (incremental: u_PID += du); back-calculation
+    (Ts/T_t <= 1) feeds back at most t1 and contracts by 1 - Ts/T_t, and the incremental
+    anti-windup resets u_PID to u - ff (error <= t1). So du(k) <= dff(k) + 2 t1 + (k + 1) q.
+    It assumes that no saturation or anti-windup test decides differently in float (a
+    crossing within round-off).
     """
     uf = U_FLOAT
     w = np.abs(model.weights)
@@ -141,8 +149,13 @@ def float_bound(model, r, y=None, controller=None, initial=None, pid_state_max=0
     big_e = x + float(np.max(np.abs(y)))
     de = 3 * uf * big_e
     m = s + (kp + ki_ts + 2 * kd_ts) * big_e + pid_state_max
-    q = (2 * kp + ki_ts + 4 * kd_ts) * de + float(np.max(dff)) + 8 * uf * m
-    return dff + (kp + 2 * kd_ts) * de + 8 * uf * m + (k + 1) * q
+    limit = max(abs(controller.u_min), abs(controller.u_max))
+    t1 = float(np.max(dff)) + (kp + 2 * kd_ts) * de + 8 * uf * m + uf * limit
+    if p.form == "positional":
+        q = ki_ts * de + 3 * uf * (ki_ts * big_e + pid_state_max)
+    else:
+        q = (2 * kp + ki_ts + 4 * kd_ts) * de + 8 * uf * m
+    return dff + 2 * t1 + (k + 1) * q
 
 
 # -- double: equal to the Python streaming controllers ----------------------------------------
@@ -275,9 +288,10 @@ def test_feedforward_float_within_derived_bound(family, tmp_path):
 
 
 @needs_cc
-@pytest.mark.parametrize("form", ["positional", "incremental"])
-def test_hybrid_float_within_derived_bound(form, tmp_path):
-    ctrl = hybrid("StopPIModel", form, "conditional", None, n=200)
+@pytest.mark.parametrize("form,anti_windup", [("positional", "back-calculation"),
+                                              ("incremental", "conditional")])
+def test_hybrid_float_within_derived_bound(form, anti_windup, tmp_path):
+    ctrl = hybrid("StopPIModel", form, anti_windup, None, n=200)
     r, y = sequences()
     ctrl.reset()
     u_py, state_max = np.empty(r.size), 0.0
@@ -387,3 +401,119 @@ def test_write_refuses_a_folder_with_user_files(tmp_path):
     assert [p.name for p in out.iterdir()] == ["mine.txt"]
     assert sorted(p.name for p in export.write(tmp_path / "new").iterdir()) == \
         ["compensator.c", "compensator.h"]
+
+
+# -- the command line -------------------------------------------------------------------------
+@pytest.fixture
+def files(tmp_path):
+    """A forward PI model file (with an offset), an identified-inverse file and a gains file."""
+    save_model(forward_pi(60, offset=0.05), tmp_path / "pi.json", {"data": "bench rig 3"})
+    save_model(stop_inverse(80), tmp_path / "inv.json")
+    save_gains(tmp_path / "gains.json", kp=0.8, ki=150.0, kd=2e-4, sample_time=TS,
+               form="incremental", anti_windup="conditional", u_min=0.05, u_max=0.75,
+               input_unit="T", output_unit="mm")
+    return tmp_path
+
+
+@needs_cc
+def test_cli_hybrid_from_an_identified_inverse(files, capsys):
+    out = files / "c_hybrid"
+    assert main(["export", str(files / "inv.json"), "--gains", str(files / "gains.json"),
+                 "--lang", "c", "--out", str(out)]) == 0
+    ctrl = hc.HybridController(stop_inverse(80), hc.PID(0.8, 150.0, 2e-4, TS,
+                                                        form="incremental"),
+                               u_min=0.05, u_max=0.75)
+    printed = capsys.readouterr().out
+    assert f"footprint: {to_c(ctrl).footprint.summary()}" in printed
+    header = (out / "compensator.h").read_text()
+    assert "gains sha256: " + hashlib.sha256((files / "gains.json").read_bytes()).hexdigest() \
+        in header
+    assert "model type: StopPIModel (used as the inverse)" in header
+    exe = compile_folder(out, "compensator", to_c(ctrl).driver())
+    r, y = sequences(30_000)
+    assert range_relative(run_c(exe, r, y), run_python(ctrl, r, y)) <= 1e-12
+
+
+@needs_cc
+def test_cli_forward_model_is_inverted_and_starts_from_inverse_state(files, capsys):
+    out = files / "ff"
+    assert main(["export", str(files / "pi.json"), "--precision", "float", "--name", "piezo",
+                 "--out", str(out)]) == 0
+    assert "inverse feedforward in C99 (c, float): wrote piezo.h, piezo.c" in \
+        capsys.readouterr().out
+    assert "typedef float piezo_real;" in (out / "piezo.h").read_text()
+    assert 'model provenance: {"data": "bench rig 3"}' in (out / "piezo.h").read_text()
+    model = forward_pi(60, offset=0.05)
+    assert main(["export", str(files / "pi.json"), "--out", str(files / "ffd")]) == 0
+    exe = compile_folder(files / "ffd", "compensator",
+                         to_c(hc.InverseFeedforward(model.inverse())).driver())
+    r, y = sequences(20_000)
+    u = run_c(exe, r, y)
+    assert range_relative(u, model_steps(model.inverse(), r, model.inverse_state())) <= 1e-12
+    assert np.max(np.abs(model(u) - r)) <= 1e-12 * np.ptp(r)
+
+
+def _bad_gains(path):
+    path.write_text(json.dumps({"format": "hystcomp-gains", "schema_version": 1, "kp": "1",
+                                "ki": 0, "kd": 0, "sample_time": 1e-4}))
+    return path
+
+
+@pytest.mark.parametrize("case,match", [
+    ("not-invertible", "export needs a model with an explicit inverse; PIModel is not "
+                       "invertible: every cumulative slope"),
+    ("missing-gains", "--gains needs a gains file written by hystcomp tune or save_gains; "),
+    ("invalid-gains", "kp must be a finite number; got '1'"),
+    ("corrupt-gains", "corrupt gains file"),
+    ("units", "output_unit 'um' does not match the model, whose inverse gives 'mm'"),
+    ("lang", "Invalid value for '--lang'"),
+    ("name", "name of to_c must be a C identifier"),
+])
+def test_cli_bad_input_exits_2_with_one_line_and_no_folder(case, match, files, capsys):
+    model, extra = files / "inv.json", []
+    if case == "not-invertible":
+        model = files / "bad.json"
+        save_model(hc.PIModel(0.4, [0.0, 0.1], [-0.5, 0.2]), model)
+    elif case == "missing-gains":
+        extra = ["--gains", str(files / "nowhere.json")]
+    elif case == "invalid-gains":
+        extra = ["--gains", str(_bad_gains(files / "g.json"))]
+    elif case == "corrupt-gains":
+        (files / "g.json").write_text("{")
+        extra = ["--gains", str(files / "g.json")]
+    elif case == "units":
+        save_gains(files / "g.json", kp=1.0, ki=0.0, kd=0.0, sample_time=TS, input_unit="T",
+                   output_unit="um")
+        extra = ["--gains", str(files / "g.json")]
+    else:
+        extra = ["--lang", "rust"] if case == "lang" else ["--name", "9x"]
+    before = sorted(p.name for p in files.iterdir())
+    assert main(["export", str(model), *extra, "--out", str(files / "out")]) == 2
+    assert match in error_line(capsys)
+    assert sorted(p.name for p in files.iterdir()) == before  # no folder, no temp sibling
+
+
+def test_cli_never_writes_into_a_folder_with_files(files, capsys):
+    out = files / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep")
+    assert main(["export", str(files / "inv.json"), "--out", str(out)]) == 2
+    assert "exists and is not empty" in error_line(capsys)
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]
+    (out / "notes.txt").unlink()  # an empty folder is fine
+    assert main(["export", str(files / "inv.json"), "--out", str(out)]) == 0
+
+
+def test_cli_failure_while_writing_leaves_no_partial_folder(files, monkeypatch, capsys):
+    real_write = type(files).write_text
+
+    def failing(self, text, *args, **kwargs):
+        if self.suffix == ".c":
+            raise OSError("disk full")
+        return real_write(self, text, *args, **kwargs)
+
+    monkeypatch.setattr(type(files), "write_text", failing)
+    before = sorted(p.name for p in files.iterdir())
+    with pytest.raises(OSError, match="disk full"):
+        main(["export", str(files / "inv.json"), "--out", str(files / "out")])
+    assert sorted(p.name for p in files.iterdir()) == before

@@ -9,6 +9,7 @@ import click
 from .._version import __version__
 from ..errors import HystcompError
 from .demo import demo
+from .export import export
 from .identify import identify
 from .reproduce import reproduce
 from .simulate import simulate
@@ -32,6 +33,7 @@ def cli() -> None:
 
 
 cli.add_command(demo)
+cli.add_command(export)
 cli.add_command(identify)
 cli.add_command(reproduce)
 cli.add_command(simulate)

@@ -1,0 +1,99 @@
+"""``hystcomp export``: a model file (and PID gains) as a C99 compensator for a real-time target."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import click
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _inverse(model, path: Path):
+    """``(inverse, initial_state)``: a forward PIModel is inverted analytically and starts from
+    ``inverse_state()`` (consistent with the model at rest); a StopPIModel is an inverse
+    identified from data and is used as it is, from its zero state."""
+    from ..errors import InversionError
+    from ..models import PIModel
+
+    if type(model) is PIModel:
+        try:
+            return model.inverse(), model.inverse_state()
+        except InversionError as exc:
+            raise InversionError(f"{path}: export needs a model with an explicit inverse; "
+                                 f"{exc}") from None
+    return model, None
+
+
+def _controller(inverse, gains_path: Path | None):
+    from ..control import PID, HybridController, InverseFeedforward
+    from ..errors import ConfigError, DataFileError
+    from ..gains_io import load_gains
+
+    if gains_path is None:
+        return InverseFeedforward(inverse), {}
+    try:
+        g = load_gains(gains_path)
+    except DataFileError as exc:
+        raise DataFileError(f"--gains needs a gains file written by hystcomp tune or "
+                            f"save_gains; {exc}") from None
+    for key, unit in (("input_unit", inverse.output_unit), ("output_unit", inverse.input_unit)):
+        if g[key] and unit and g[key] != unit:
+            raise ConfigError(f"{gains_path}: {key} {g[key]!r} does not match the model, whose "
+                              f"inverse gives {unit!r}")
+    pid = PID(g["kp"], g["ki"], g["kd"], g["sample_time"], form=g["form"],
+              anti_windup=g["anti_windup"], tracking_time=g["tracking_time"])
+    lo = -float("inf") if g["u_min"] is None else g["u_min"]
+    hi = float("inf") if g["u_max"] is None else g["u_max"]
+    ctrl = HybridController(inverse, pid, u_min=lo, u_max=hi)
+    return ctrl, {"gains file": str(gains_path), "gains sha256": _sha256(gains_path)}
+
+
+@click.command()
+@click.argument("model_path", metavar="MODEL.json",
+                type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--gains", "gains_path", default=None, type=click.Path(path_type=Path),
+              help="PID gains file (hystcomp tune / save_gains): export the hybrid controller "
+                   "sat(PI^-1[yd] + PID); without it, the feedforward alone.")
+@click.option("--lang", type=click.Choice(["c"]), default="c", show_default=True,
+              help="Target language (C99).")
+@click.option("--precision", type=click.Choice(["double", "float"]), default="double",
+              show_default=True, help="C floating type of parameters, state and arithmetic.")
+@click.option("--name", default="compensator", show_default=True,
+              help="Prefix of the C identifiers and of the file names.")
+@click.option("--out", "out_dir", required=True,
+              type=click.Path(file_okay=False, path_type=Path),
+              help="Output folder (new, or empty): NAME.h and NAME.c.")
+def export(model_path, gains_path, lang, precision, name, out_dir) -> None:
+    """Export a compensator as portable C99: header + source, state struct, init/reset/step.
+
+    A forward PI model file is inverted analytically; an inverse PI model (stop form,
+    hystcomp identify --model inverse-pi) is used as it is.
+    """
+    from ..errors import ValidationError
+    from ..export import to_c
+    from ..model_io import load_model, read_provenance
+
+    if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())):
+        raise ValidationError(f"--out {out_dir} exists and is not empty; export writes a new "
+                              f"folder and never replaces files")
+    model = load_model(model_path)
+    inverse, initial = _inverse(model, model_path)
+    controller, gains_prov = _controller(inverse, gains_path)
+    provenance = {"model file": str(model_path), "model sha256": _sha256(model_path),
+                  "model type": f"{type(model).__name__}"
+                                + (" (inverted analytically)" if inverse is not model else
+                                   " (used as the inverse)"),
+                  "model provenance": json.dumps(read_provenance(model_path), sort_keys=True),
+                  **gains_prov}
+    result = to_c(controller, precision=precision, name=name, provenance=provenance,
+                  initial_state=initial)
+    result.write(out_dir)
+    kind = "hybrid controller" if gains_path is not None else "inverse feedforward"
+    click.echo(f"{kind} in C99 ({lang}, {precision}): wrote {', '.join(result.files)} to "
+               f"{out_dir}")
+    click.echo(f"footprint: {result.footprint.summary()}")
