@@ -93,6 +93,8 @@ class FamilyCode:
         Parameter tables (thresholds, weights, ...).
     state : tuple of StateField
         The model's state members with their initial values.
+    functions : str
+        ``static`` helper functions placed before the step (a Template like ``body``).
     body : str
         C statements, a :class:`string.Template`: ``$P`` is the identifier prefix
         (``<name>_``), ``$real`` the floating type. They read the input ``x`` (the reference,
@@ -106,6 +108,7 @@ class FamilyCode:
     equation: str
     arrays: tuple[CArray, ...]
     state: tuple[StateField, ...]
+    functions: str
     body: str
     operations: Operations
 
@@ -478,6 +481,7 @@ void {p}reset({p}state *s);
         tail = pid_body
     else:
         tail = "(void)measurement;\nreturn ff;"
+    helpers.append(Template(fam.functions).substitute(P=p, real=f"{p}real"))
     body = Template(fam.body).substitute(P=p, real=f"{p}real")
     tail = Template(tail).substitute(P=p, real=f"{p}real")
     includes = f'#include "{name}.h"\n'

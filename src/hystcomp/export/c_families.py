@@ -1,12 +1,16 @@
 """C emitters of the model families with an explicit evaluation: PI (play form) and stop-form PI.
 
-Each emitter writes the model's own kernel loop (:func:`hystcomp._kernels.operators.play_sum_run`,
-:func:`~hystcomp._kernels.operators.stop_sum_run`) for one sample, with the same operator
-formula; only the order of the weighted sum may differ from the compiled Python (which
-vectorises it), so the double build agrees to round-off of that sum.
+Each emitter writes the model's kernel (:func:`hystcomp._kernels.operators.play_sum_run`,
+:func:`~hystcomp._kernels.operators.stop_sum_run`) for one sample with the same operator
+formula, so the operator states are bitwise those of Python. The weighted sum runs in 4
+interleaved partial sums (independent chains that a compiler can pipeline or vectorise under
+strict IEEE semantics); the compiled Python sum is vectorised in its own order, so the double
+build agrees with it to round-off of that sum.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
@@ -16,54 +20,72 @@ from ..operators import as_stop_state
 from .c import CArray, CContext, FamilyCode, Operations, StateField, register_c_family
 
 _SUM = """\
-$real acc = 0;
-int i;
-for (i = 0; i < {n}; ++i) {{
-    const $real o = {operator};
-    s->{field}[i] = o;
-    acc += ${{P}}weights[i] * o;
+$real acc[4] = {{0, 0, 0, 0}};
+int i, j;
+for (i = 0; i + 4 <= {n}; i += 4) {{
+    for (j = 0; j < 4; ++j) {{
+        const $real o = ${{P}}{kind}({arg}, ${{P}}thresholds[i + j], s->{kind}[i + j]);
+        s->{kind}[i + j] = o;
+        acc[j] += ${{P}}weights[i + j] * o;
+    }}
 }}
-ff = {linear} * x + acc + {offset};"""
+for (; i < {n}; ++i) {{
+    const $real o = ${{P}}{kind}({arg}, ${{P}}thresholds[i], s->{kind}[i]);
+    s->{kind}[i] = o;
+    acc[0] += ${{P}}weights[i] * o;
+}}
+ff = {linear} * x + ((acc[0] + acc[1]) + (acc[2] + acc[3])) + {offset};"""
 
 
-def _superposition(model, linear: float, ctx: CContext, kind: str, field: str, operator: str,
-                   state,
-                   extra_state: tuple[StateField, ...], prologue: str,
-                   epilogue: str, extra_ops: Operations, equation: str) -> FamilyCode:
-    """linear*x + sum_i w_i O_i + offset over a bank of ``n`` operators of one kind."""
+def operator_sum(model, linear: float, ctx: CContext, kind: str, arg: str, operator: str,
+                 state: np.ndarray) -> FamilyCode:
+    """``ff = linear*x + sum_i w_i O_i + offset`` over ``n`` operators ``O`` of one kind.
+
+    ``operator`` is the C expression of one operator output in ``v`` (the value ``arg``
+    passed in: ``x`` or ``dx``), ``r`` and ``prev`` (its previous output); it becomes the
+    function ``<name>_<kind>``. The state member ``<kind>`` holds the outputs.
+    """
     n = model.n_operators
-    body = _SUM.format(n=n, operator=operator, field=field,
-                       linear=ctx.literal(linear), offset=ctx.literal(model.offset))
-    arrays = (CArray("thresholds", model.thresholds, f"{kind} thresholds r_i"),
-              CArray("weights", model.weights, f"{kind} weights"))
-    ops = Operations(add=2 * n + 2, mul=n + 1, compare=2 * n) + extra_ops
-    return FamilyCode(equation, arrays,
-                      (StateField(field, n, state, f"{kind} operator outputs at k-1"),)
-                      + extra_state, prologue + body + epilogue, ops)
+    body = _SUM.format(n=n, kind=kind, arg=arg, linear=ctx.literal(linear),
+                       offset=ctx.literal(model.offset))
+    function = (f"static $real ${{P}}{kind}($real v, $real r, $real prev) "
+                f"{{ return {operator}; }}")
+    return FamilyCode(
+        equation="",
+        arrays=(CArray("thresholds", model.thresholds, f"{kind} thresholds r_i"),
+                CArray("weights", model.weights, f"{kind} weights")),
+        state=(StateField(kind, n, state, f"{kind} operator outputs at k-1"),),
+        functions=function, body=body,
+        # per operator: 2 compares, 1 mul, 1 add into acc; then 3 adds to combine acc,
+        # linear * x, + acc, + offset
+        operations=Operations(add=n + 5, mul=n + 1, compare=2 * n))
 
 
 def emit_pi(model: PIModel, initial_state, ctx: CContext) -> FamilyCode:
     """Play form: u = p0 x + sum_i p_i F_{r_i}[x] + c, F_r[x] = max(x - r, min(x + r, z))."""
-    z0 = as_state_vector(initial_state, model.n_operators, "initial_state", "to_c")
-    return _superposition(
-        model, model.p0, ctx, "play", "play",
-        "${P}max(x - ${P}thresholds[i], ${P}min(x + ${P}thresholds[i], s->play[i]))", z0, (),
-        "", "", Operations(add=model.n_operators),
-        f"PIModel (play form), u = p0 x + sum_i p_i F_r_i[x] + c, {model.n_operators} "
-        f"operators, p0 = {model.p0!r}, c = {model.offset!r}")
+    n = model.n_operators
+    z0 = as_state_vector(initial_state, n, "initial_state", "to_c")
+    code = operator_sum(model, model.p0, ctx, "play", "x",
+                        "${P}max(v - r, ${P}min(v + r, prev))", z0)
+    return replace(code, equation=f"PIModel (play form), u = p0 x + sum_i p_i F_r_i[x] + c, "
+                                  f"{n} operators, p0 = {model.p0!r}, c = {model.offset!r}",
+                   operations=code.operations + Operations(add=2 * n))  # v - r, v + r
 
 
 def emit_stop_pi(model: StopPIModel, initial_state, ctx: CContext) -> FamilyCode:
     """Stop form: u = a x + sum_i b_i E_{r_i}[x] + c, E_r = min(r, max(-r, x - x_prev + e))."""
-    s0 = as_stop_state(initial_state, model.n_operators, "to_c")
+    n = model.n_operators
+    s0 = as_stop_state(initial_state, n, "to_c")
+    code = operator_sum(model, model.linear_weight, ctx, "stop", "dx",
+                        "${P}min(r, ${P}max(-r, v + prev))", s0.outputs)
     last = StateField("stop_last_input", 1, np.array([s0.last_input]), "input x(k-1)")
-    return _superposition(
-        model, model.linear_weight, ctx, "stop", "stop",
-        "${P}min(${P}thresholds[i], ${P}max(-${P}thresholds[i], dx + s->stop[i]))",
-        s0.outputs, (last,), "const $real dx = x - s->stop_last_input;\n",
-        "\ns->stop_last_input = x;", Operations(add=1),
-        f"StopPIModel (stop form), u = a x + sum_i b_i E_r_i[x] + c, {model.n_operators} "
-        f"operators, a = {model.linear_weight!r}, c = {model.offset!r}")
+    return replace(code, equation=f"StopPIModel (stop form), u = a x + sum_i b_i E_r_i[x] + c, "
+                                  f"{n} operators, a = {model.linear_weight!r}, "
+                                  f"c = {model.offset!r}",
+                   state=code.state + (last,),
+                   body=("const $real dx = x - s->stop_last_input;\n" + code.body
+                         + "\ns->stop_last_input = x;"),
+                   operations=code.operations + Operations(add=n + 1))  # dx; v + prev
 
 
 register_c_family(PIModel, emit_pi)

@@ -1,0 +1,93 @@
+"""Benchmark of the C export: step time of the compiled C beside the Python ``step()``.
+
+Setup: the control benchmark's controller (``MSMAActuator(seed=1)``, the paper's 2000-stop-
+operator inverse identified from its I/O, hybrid ``sat(PI^-1[yd] + PID(0.3, 200, 0))`` on
+[0, 0.7] T, Ts = 1e-4 s), exported with :func:`hystcomp.export.to_c` in double and float,
+compiled with ``cc -std=c99 -O2`` (no ``-march``: portable code generation) and driven over
+the same 100,000 (reference, measurement) samples. Per build: the feedforward alone and the
+hybrid, ns per step of the C (the driver's ``clock()`` over repeated runs) against µs per
+``controller.step`` from Python, and the largest difference of the commands.
+
+Run: ``PYTHONPATH=src python benchmarks/export.py``.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from _common import machine, median_time
+from hystcomp.control import PID, HybridController, InverseFeedforward
+from hystcomp.experiments import identification_excitation, identify_inverse, record
+from hystcomp.export import to_c
+from hystcomp.plants import MSMAActuator
+from hystcomp.signals import one_sided_sinusoid
+
+TS = 1e-4
+N_STEPS = 100_000
+CFLAGS = ["-std=c99", "-O2"]
+
+
+def _compile(export, folder: Path) -> Path:
+    out = export.write(folder / f"{export.name}_{export.precision}")
+    (out / "driver.c").write_text(export.driver())
+    exe = out / "driver"
+    subprocess.run(["cc", *CFLAGS, "-o", str(exe), str(out / "driver.c"),
+                    str(out / f"{export.name}.c")], check=True)
+    return exe
+
+
+def _c_ns_per_step(exe: Path, data: bytes, repeats: int) -> float:
+    proc = subprocess.run([str(exe), str(repeats)], input=data, capture_output=True, check=True)
+    return float(proc.stderr.split()[0])
+
+
+def main() -> None:
+    if shutil.which("cc") is None:
+        sys.exit("benchmarks/export.py needs a C compiler 'cc' on PATH")
+    print(machine())
+    plant = MSMAActuator(seed=1)
+    t0 = time.perf_counter()
+    data = record(plant, identification_excitation(plant.input_range, TS))
+    inverse = identify_inverse(data, n_operators=2000, solver="seminormal").model
+    print(f"identified inverse: {inverse.n_operators} stop operators in "
+          f"{time.perf_counter() - t0:.2f} s")
+    ref = one_sided_sinusoid(0.45, 10.0, TS, N_STEPS * TS, offset=0.5).values
+    feedforward = InverseFeedforward(inverse)
+    plant.reset()
+    meas = plant.simulate(feedforward.signal(ref))
+    pairs = list(zip(ref.tolist(), meas.tolist()))
+    stream = np.column_stack([ref, meas]).astype("<f8").tobytes()
+    controllers = {"feedforward": feedforward,
+                   "hybrid": HybridController(inverse, PID(0.3, 200.0, 0.0, TS), u_min=0.0,
+                                              u_max=0.7)}
+    print(f"{N_STEPS} samples; C compiled with cc {' '.join(CFLAGS)}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, ctrl in controllers.items():
+            def python_run(ctrl=ctrl):
+                ctrl.reset()
+                return [ctrl.step(rk, yk) for rk, yk in pairs]
+
+            u_py = np.array(python_run())
+            py_us = median_time(python_run, repeats=3) / N_STEPS * 1e6
+            for precision in ("double", "float"):
+                export = to_c(ctrl, precision=precision, name=f"{label}_{precision}")
+                exe = _compile(export, Path(tmp))
+                u_c = np.frombuffer(subprocess.run([str(exe)], input=stream,
+                                                   capture_output=True, check=True).stdout)
+                err = float(np.max(np.abs(u_c - u_py)) / np.max(np.abs(u_py)))
+                c_ns = _c_ns_per_step(exe, stream, repeats=5)
+                print(f"{label:11s} {precision:6s} C {c_ns:8.1f} ns/step | Python step() "
+                      f"{py_us:6.2f} us/step | C {py_us * 1e3 / c_ns:5.1f}x faster | "
+                      f"max |u_C - u_py| / max |u_py| = {err:.2e} | "
+                      f"{export.footprint.summary()}")
+
+
+if __name__ == "__main__":
+    main()
