@@ -55,12 +55,18 @@ class CArray:
 
 @dataclass(frozen=True)
 class StateField:
-    """A member of the state struct: ``length`` values (1: a scalar) and their initial values."""
+    """A member of the state struct: an array of ``length`` values (``None``: a scalar) and its
+    initial values."""
 
     name: str
-    length: int
+    length: int | None
     initial: np.ndarray
     comment: str
+
+    @property
+    def size(self) -> int:
+        """Number of values."""
+        return 1 if self.length is None else self.length
 
 
 @dataclass(frozen=True)
@@ -327,8 +333,8 @@ def _pid_code(pid: PIDSpec, ctx: CContext) -> tuple[tuple[StateField, ...], str,
     zero = np.zeros(1)
     sat = Operations(compare=2)
     if pid.form == "positional":
-        fields = (StateField("pid_integral", 1, zero, "integral term I = Ki Ts sum e"),
-                  StateField("pid_e1", 1, zero, "e(k-1)"))
+        fields = (StateField("pid_integral", None, zero, "integral term I = Ki Ts sum e"),
+                  StateField("pid_e1", None, zero, "e(k-1)"))
         lines = ["const $real e = reference - measurement;",
                  f"const $real d = {kd_ts} * (e - s->pid_e1);",
                  f"$real integ = s->pid_integral + {ki_ts} * e;",
@@ -350,8 +356,8 @@ def _pid_code(pid: PIDSpec, ctx: CContext) -> tuple[tuple[StateField, ...], str,
             ops = ops + Operations(add=2, mul=1)
         lines += ["s->pid_integral = integ;", "s->pid_e1 = e;", "return u;"]
         return fields, "\n".join(lines), ops, 3 + (pid.anti_windup == "back-calculation")
-    fields = (StateField("pid_output", 1, zero, "PID output u_PID(k-1)"),
-              StateField("pid_e1", 1, zero, "e(k-1)"), StateField("pid_e2", 1, zero, "e(k-2)"))
+    fields = (StateField("pid_output", None, zero, "PID output u_PID(k-1)"),
+              StateField("pid_e1", None, zero, "e(k-1)"), StateField("pid_e2", None, zero, "e(k-2)"))
     lines = ["const $real e = reference - measurement;",
              f"const $real du = {kp} * (e - s->pid_e1) + {ki_ts} * e + {kd_ts} * "
              f"(e - {lit(2.0)} * s->pid_e1 + s->pid_e2);",
@@ -397,8 +403,8 @@ def build(name: str, precision: str, model, initial_state, pid: PIDSpec | None,
         raise ValidationError(f"state members of the {type(model).__name__} emitter clash with "
                               f"the PID's: {names}")
     inits = {f.name for f in fields if np.any(f.initial != 0.0)}
-    n_const += sum(f.length for f in fields if f.name in inits)
-    footprint = Footprint(precision, sum(f.length for f in fields), n_const, ops)
+    n_const += sum(f.size for f in fields if f.name in inits)
+    footprint = Footprint(precision, sum(f.size for f in fields), n_const, ops)
 
     units = (f"reference and measurement in {model.input_unit or '(unit not recorded)'}, "
              f"command in {model.output_unit or '(unit not recorded)'}")
@@ -420,7 +426,7 @@ def build(name: str, precision: str, model, initial_state, pid: PIDSpec | None,
     banner = "/*\n" + "\n".join(" * " + _comment_text(ln) for ln in lines) + "\n */\n"
 
     members = "\n".join(
-        f"    {p}real {f.name}{f'[{f.length}]' if f.length > 1 else ''}; /* "
+        f"    {p}real {f.name}{'' if f.length is None else f'[{f.length}]'}; /* "
         f"{_comment_text(f.comment)} */" for f in fields)
     guard = up + "H"
     real = "double" if precision == "double" else "float"
@@ -459,10 +465,10 @@ void {p}reset({p}state *s);
               f"[{a.values.size}] = {_table(ctx, a.values)};" for a in fam.arrays]
     tables += [f"/* initial value of s->{f.name} */\nstatic const {p}real {p}{f.name}_init"
                f"[{f.length}] = {_table(ctx, f.initial)};" for f in fields
-               if f.name in inits and f.length > 1]
+               if f.name in inits and f.length is not None]
     reset_lines = []
     for f in fields:
-        if f.length == 1:
+        if f.length is None:
             reset_lines.append(f"s->{f.name} = {ctx.literal(f.initial[0])};")
         elif f.name in inits:
             reset_lines.append(f"for (i = 0; i < {f.length}; ++i) s->{f.name}[i] = "
@@ -470,7 +476,7 @@ void {p}reset({p}state *s);
         else:
             reset_lines.append(f"for (i = 0; i < {f.length}; ++i) s->{f.name}[i] = "
                                f"{ctx.literal(0.0)};")
-    needs_i = any(f.length > 1 for f in fields)
+    needs_i = any(f.length is not None for f in fields)
     helpers = [f"static {p}real {p}min({p}real a, {p}real b) {{ return b < a ? b : a; }}",
                f"static {p}real {p}max({p}real a, {p}real b) {{ return b > a ? b : a; }}"]
     if pid is not None:

@@ -78,7 +78,7 @@ def emit_stop_pi(model: StopPIModel, initial_state, ctx: CContext) -> FamilyCode
     s0 = as_stop_state(initial_state, n, "to_c")
     code = operator_sum(model, model.linear_weight, ctx, "stop", "dx",
                         "${P}min(r, ${P}max(-r, v + prev))", s0.outputs)
-    last = StateField("stop_last_input", 1, np.array([s0.last_input]), "input x(k-1)")
+    last = StateField("stop_last_input", None, np.array([s0.last_input]), "input x(k-1)")
     return replace(code, equation=f"StopPIModel (stop form), u = a x + sum_i b_i E_r_i[x] + c, "
                                   f"{n} operators, a = {model.linear_weight!r}, "
                                   f"c = {model.offset!r}",
