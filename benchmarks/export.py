@@ -3,7 +3,7 @@
 Setup: the control benchmark's controller (``MSMAActuator(seed=1)``, the paper's 2000-stop-
 operator inverse identified from its I/O, hybrid ``sat(PI^-1[yd] + PID(0.3, 200, 0))`` on
 [0, 0.7] T, Ts = 1e-4 s), exported with :func:`hystcomp.export.to_c` in double and float,
-compiled with ``cc -std=c99 -O2`` (no ``-march``: portable code generation) and driven over
+compiled with ``cc -std=c99 -O2`` and ``-O3`` (no ``-march``: portable code) and driven over
 the same 100,000 (reference, measurement) samples. Per build: the feedforward alone and the
 hybrid, ns per step of the C (the driver's ``clock()`` over repeated runs) against µs per
 ``controller.step`` from Python, and the largest difference of the commands.
@@ -13,6 +13,7 @@ Run: ``PYTHONPATH=src python benchmarks/export.py``.
 
 from __future__ import annotations
 
+import itertools
 import shutil
 import subprocess
 import sys
@@ -31,14 +32,15 @@ from hystcomp.signals import one_sided_sinusoid
 
 TS = 1e-4
 N_STEPS = 100_000
-CFLAGS = ["-std=c99", "-O2"]
+OPTIMISATIONS = ("-O2", "-O3")
 
 
-def _compile(export, folder: Path) -> Path:
-    out = export.write(folder / f"{export.name}_{export.precision}")
+def _compile(export, folder: Path, optimisation: str) -> Path:
+    out = folder / f"{export.name}_{optimisation[1:]}"
+    export.write(out)
     (out / "driver.c").write_text(export.driver())
     exe = out / "driver"
-    subprocess.run(["cc", *CFLAGS, "-o", str(exe), str(out / "driver.c"),
+    subprocess.run(["cc", "-std=c99", optimisation, "-o", str(exe), str(out / "driver.c"),
                     str(out / f"{export.name}.c")], check=True)
     return exe
 
@@ -67,7 +69,7 @@ def main() -> None:
     controllers = {"feedforward": feedforward,
                    "hybrid": HybridController(inverse, PID(0.3, 200.0, 0.0, TS), u_min=0.0,
                                               u_max=0.7)}
-    print(f"{N_STEPS} samples; C compiled with cc {' '.join(CFLAGS)}")
+    print(f"{N_STEPS} samples; C compiled with cc -std=c99 {' / '.join(OPTIMISATIONS)}")
     with tempfile.TemporaryDirectory() as tmp:
         for label, ctrl in controllers.items():
             def python_run(ctrl=ctrl):
@@ -76,18 +78,17 @@ def main() -> None:
 
             u_py = np.array(python_run())
             py_us = median_time(python_run, repeats=3) / N_STEPS * 1e6
-            for precision in ("double", "float"):
+            for precision, opt in itertools.product(("double", "float"), OPTIMISATIONS):
                 export = to_c(ctrl, precision=precision, name=f"{label}_{precision}")
-                exe = _compile(export, Path(tmp))
+                exe = _compile(export, Path(tmp), opt)
                 u_c = np.frombuffer(subprocess.run([str(exe)], input=stream,
                                                    capture_output=True, check=True).stdout)
                 err = float(np.max(np.abs(u_c - u_py)) / np.max(np.abs(u_py)))
                 c_ns = _c_ns_per_step(exe, stream, repeats=5)
-                print(f"{label:11s} {precision:6s} C {c_ns:8.1f} ns/step | Python step() "
-                      f"{py_us:6.2f} us/step | C {py_us * 1e3 / c_ns:5.1f}x faster | "
-                      f"max |u_C - u_py| / max |u_py| = {err:.2e} | "
-                      f"{export.footprint.summary()}")
-
+                print(f"{label:11s} {precision:6s} {opt} C {c_ns:7.1f} ns/step | Python step() "
+                      f"{py_us:5.2f} us/step | C {py_us * 1e3 / c_ns:4.1f}x faster | "
+                      f"max |u_C - u_py| / max |u_py| = {err:.2e}")
+            print(f"{label:11s} footprint (double): {to_c(ctrl).footprint.summary()}")
 
 if __name__ == "__main__":
     main()

@@ -173,8 +173,8 @@ def test_feedforward_double_equals_python_step_from_zero_state(family, tmp_path)
 
 
 @needs_cc
-@pytest.mark.parametrize("n", [1, 7])
-def test_banks_shorter_than_and_not_a_multiple_of_the_four_partial_sums(n, tmp_path):
+@pytest.mark.parametrize("n", [1, 7, 13])
+def test_banks_shorter_than_and_not_a_multiple_of_the_partial_sums(n, tmp_path):
     ff = hc.InverseFeedforward(stop_inverse(n) if n == 7 else forward_pi(n).inverse())
     r, y = sequences(10_000)
     assert range_relative(run_c(build(to_c(ff), tmp_path), r, y), run_python(ff, r, y)) <= 1e-12
@@ -318,10 +318,10 @@ def test_footprint_counts_from_the_definitions():
     fp = to_c(ff).footprint
     assert fp.state_values == n + 1 and fp.state_bytes == 8 * (n + 1)  # e_i and x(k-1)
     assert fp.constant_values == 2 * n and fp.constant_bytes == 16 * n
-    # dx; per operator dx + e, the two clamps, w e, acc +=; 3 adds joining the 4 partial
-    # sums; a x, + acc, + c
+    # dx; per operator dx + e, the two clamps, w e, acc +=; 7 adds joining the 8 partial
+    # sums (double); a x, + sum, + c
     assert (fp.operations.add, fp.operations.mul, fp.operations.compare) == \
-        (2 * n + 6, n + 1, 2 * n)
+        (2 * n + 10, n + 1, 2 * n)
     ctrl = hc.HybridController(forward_pi(n).inverse(), hc.PID(1.0, 1.0, 0.0, TS,
                                                                form="incremental"),
                                u_min=0.0, u_max=1.0)
@@ -330,6 +330,8 @@ def test_footprint_counts_from_the_definitions():
     assert fp.state_values == n + 3 and fp.state_bytes == 4 * (n + 3)
     # thresholds, weights, the initial play table, kp, ki Ts, kd/Ts, 2, u_min, u_max
     assert fp.constant_values == 3 * n + 6
+    # per operator x - r, x + r, acc +=; 3 adds joining the 4 partial sums of float; a x,
+    # + sum, + c; incremental PID: 8 adds and the anti-windup's u - ff
     assert fp.operations.add == 3 * n + 5 + 9 and fp.operations.compare == 2 * n + 2
     assert fp.summary().startswith(f"state {4 * (n + 3)} bytes")
 

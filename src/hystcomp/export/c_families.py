@@ -2,10 +2,10 @@
 
 Each emitter writes the model's kernel (:func:`hystcomp._kernels.operators.play_sum_run`,
 :func:`~hystcomp._kernels.operators.stop_sum_run`) for one sample with the same operator
-formula, so the operator states are bitwise those of Python. The weighted sum runs in 4
-interleaved partial sums (independent chains that a compiler can pipeline or vectorise under
-strict IEEE semantics); the compiled Python sum is vectorised in its own order, so the double
-build agrees with it to round-off of that sum.
+formula, so the operator states are bitwise those of Python. The weighted sum runs in
+interleaved partial sums (:data:`LANES`: independent chains that a compiler can pipeline or
+vectorise under strict IEEE semantics); the compiled Python sum is vectorised in its own order,
+so the double build agrees with it to round-off of that sum.
 """
 
 from __future__ import annotations
@@ -20,10 +20,10 @@ from ..operators import as_stop_state
 from .c import CArray, CContext, FamilyCode, Operations, StateField, register_c_family
 
 _SUM = """\
-$real acc[4] = {{0, 0, 0, 0}};
+$real acc[{lanes}] = {{{zeros}}};
 int i, j;
-for (i = 0; i + 4 <= {n}; i += 4) {{
-    for (j = 0; j < 4; ++j) {{
+for (i = 0; i + {lanes} <= {n}; i += {lanes}) {{
+    for (j = 0; j < {lanes}; ++j) {{
         const $real o = ${{P}}{kind}({arg}, ${{P}}thresholds[i + j], s->{kind}[i + j]);
         s->{kind}[i + j] = o;
         acc[j] += ${{P}}weights[i + j] * o;
@@ -34,7 +34,17 @@ for (; i < {n}; ++i) {{
     s->{kind}[i] = o;
     acc[0] += ${{P}}weights[i] * o;
 }}
-ff = {linear} * x + ((acc[0] + acc[1]) + (acc[2] + acc[3])) + {offset};"""
+ff = {linear} * x + {total} + {offset};"""
+# partial sums per precision: two 16-byte vectors' worth of double, one of float (the fastest
+# at -O2 and -O3 with gcc 12 in benchmarks/export.py; on a scalar FPU they only pipeline)
+LANES = {"double": 8, "float": 4}
+
+
+def _pairwise(terms: list[str]) -> str:
+    """``((a + b) + (c + d))``: the partial sums joined as a balanced tree."""
+    while len(terms) > 1:
+        terms = [f"({terms[i]} + {terms[i + 1]})" for i in range(0, len(terms), 2)]
+    return terms[0]
 
 
 def operator_sum(model, linear: float, ctx: CContext, kind: str, arg: str, operator: str,
@@ -46,8 +56,11 @@ def operator_sum(model, linear: float, ctx: CContext, kind: str, arg: str, opera
     function ``<name>_<kind>``. The state member ``<kind>`` holds the outputs.
     """
     n = model.n_operators
+    lanes = LANES[ctx.precision]
     body = _SUM.format(n=n, kind=kind, arg=arg, linear=ctx.literal(linear),
-                       offset=ctx.literal(model.offset))
+                       offset=ctx.literal(model.offset), lanes=lanes,
+                       zeros=", ".join(["0"] * lanes),
+                       total=_pairwise([f"acc[{j}]" for j in range(lanes)]))
     function = (f"static $real ${{P}}{kind}($real v, $real r, $real prev) "
                 f"{{ return {operator}; }}")
     return FamilyCode(
@@ -56,9 +69,9 @@ def operator_sum(model, linear: float, ctx: CContext, kind: str, arg: str, opera
                 CArray("weights", model.weights, f"{kind} weights")),
         state=(StateField(kind, n, state, f"{kind} operator outputs at k-1"),),
         functions=function, body=body,
-        # per operator: 2 compares, 1 mul, 1 add into acc; then 3 adds to combine acc,
-        # linear * x, + acc, + offset
-        operations=Operations(add=n + 5, mul=n + 1, compare=2 * n))
+        # per operator: 2 compares, 1 mul, 1 add into acc; lanes - 1 adds joining the partial
+        # sums; linear * x, + sum, + offset
+        operations=Operations(add=n + lanes + 1, mul=n + 1, compare=2 * n))
 
 
 def emit_pi(model: PIModel, initial_state, ctx: CContext) -> FamilyCode:
