@@ -18,19 +18,17 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
 from _common import machine, median_time
-from hystcomp.control import PID, HybridController, InverseFeedforward
-from hystcomp.experiments import identification_excitation, identify_inverse, record
+from control import TS
+from control import _setup as control_setup
+from hystcomp.control import InverseFeedforward
 from hystcomp.export import to_c
-from hystcomp.plants import MSMAActuator
 from hystcomp.signals import one_sided_sinusoid
 
-TS = 1e-4
 N_STEPS = 100_000
 OPTIMISATIONS = ("-O2", "-O3")
 
@@ -54,21 +52,14 @@ def main() -> None:
     if shutil.which("cc") is None:
         sys.exit("benchmarks/export.py needs a C compiler 'cc' on PATH")
     print(machine())
-    plant = MSMAActuator(seed=1)
-    t0 = time.perf_counter()
-    data = record(plant, identification_excitation(plant.input_range, TS))
-    inverse = identify_inverse(data, n_operators=2000, solver="seminormal").model
-    print(f"identified inverse: {inverse.n_operators} stop operators in "
-          f"{time.perf_counter() - t0:.2f} s")
+    plant, inverse, hybrid = control_setup()
     ref = one_sided_sinusoid(0.45, 10.0, TS, N_STEPS * TS, offset=0.5).values
     feedforward = InverseFeedforward(inverse)
     plant.reset()
     meas = plant.simulate(feedforward.signal(ref))
     pairs = list(zip(ref.tolist(), meas.tolist()))
     stream = np.column_stack([ref, meas]).astype("<f8").tobytes()
-    controllers = {"feedforward": feedforward,
-                   "hybrid": HybridController(inverse, PID(0.3, 200.0, 0.0, TS), u_min=0.0,
-                                              u_max=0.7)}
+    controllers = {"feedforward": feedforward, "hybrid": hybrid}
     print(f"{N_STEPS} samples; C compiled with cc -std=c99 {' / '.join(OPTIMISATIONS)}")
     with tempfile.TemporaryDirectory() as tmp:
         for label, ctrl in controllers.items():
