@@ -13,14 +13,20 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _inverse(model, path: Path):
-    """``(inverse, initial_state)``: a forward PIModel is inverted analytically and starts from
-    ``inverse_state()`` (consistent with the model at rest); a StopPIModel is an inverse
-    identified from data and is used as it is, from its zero state."""
-    from ..errors import InversionError
+def _forward_families() -> tuple[type, ...]:
+    """Classes of forward models: inverted with ``inverse()``, started from ``inverse_state()``."""
     from ..models import PIModel
 
-    if type(model) is PIModel:
+    return (PIModel,)
+
+
+def _inverse(model, path: Path):
+    """``(inverse, initial_state)``: a forward model (a PIModel) is inverted analytically and
+    starts from ``inverse_state()`` (consistent with the model at rest); any other model (a
+    StopPIModel: an inverse identified from data) is the inverse, from its zero state."""
+    from ..errors import InversionError
+
+    if type(model) in _forward_families():
         try:
             return model.inverse(), model.inverse_state()
         except InversionError as exc:

@@ -506,7 +506,7 @@ void {p}init({p}state *s)
 
 void {p}reset({p}state *s)
 {{
-{"    int i;" + chr(10) if needs_i else ""}{_indent(chr(10).join(reset_lines), 4)}
+{"    long i;" + chr(10) if needs_i else ""}{_indent(chr(10).join(reset_lines), 4)}
 }}
 
 {p}real {p}step({p}state *s, {p}real reference, {p}real measurement)

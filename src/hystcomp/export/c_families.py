@@ -21,7 +21,7 @@ from .c import CArray, CContext, FamilyCode, Operations, StateField, register_c_
 
 _SUM = """\
 $real acc[{lanes}] = {{{zeros}}};
-int i, j;
+long i, j; /* long: at least 32 bits, also on 16-bit targets */
 for (i = 0; i + {lanes} <= {n}; i += {lanes}) {{
     for (j = 0; j < {lanes}; ++j) {{
         const $real o = ${{P}}{kind}({arg}, ${{P}}thresholds[i + j], s->{kind}[i + j]);
