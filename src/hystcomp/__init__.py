@@ -21,6 +21,7 @@ from .plants import (BoucWenPlant, CompiledPlant, HammersteinPlant, KPPlant, Lin
                      MSMAActuator, PIPlant, Plant, PreisachPlant)
 from .simulate import BatchSimulationResult, SimulationResult, simulate, simulate_gains
 from .tuning import TuningResult, crossover_pso, evaluate_gains, pso
+from .sweep import sweep  # the function; the subpackage stays importable by full name
 
 __all__ = [
     "__version__", "metrics", "signals",
@@ -35,4 +36,5 @@ __all__ = [
     "InverseFeedforward", "PID", "HybridController",
     "simulate", "simulate_gains", "SimulationResult", "BatchSimulationResult",
     "crossover_pso", "pso", "evaluate_gains", "TuningResult",
+    "sweep",
 ]

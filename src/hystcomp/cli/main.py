@@ -12,6 +12,7 @@ from .demo import demo
 from .identify import identify
 from .reproduce import reproduce
 from .simulate import simulate
+from .sweep import sweep
 from .tune import tune
 
 
@@ -35,6 +36,7 @@ cli.add_command(demo)
 cli.add_command(identify)
 cli.add_command(reproduce)
 cli.add_command(simulate)
+cli.add_command(sweep)
 cli.add_command(tune)
 
 

@@ -1,0 +1,270 @@
+"""Run a study's tasks serially or on dask.distributed, resumably, into a tidy table.
+
+Output folder
+-------------
+``study.json``
+    The validated study (defaults filled in). A folder holding another study is refused, so
+    a resume can never mix two studies.
+``tasks/task-NNNNNN.json``
+    One file per finished task (its specification and result row), written atomically by
+    the client as soon as the task finishes. A rerun skips the tasks that have one, so an
+    interrupted sweep resumes where it stopped and ends with the same table.
+``results.csv`` (and ``results.parquet`` when pyarrow is installed), ``results.png``
+    The tidy table (one row per task, columns :data:`~hystcomp.sweep.task.ROW_KEYS`, in task
+    order) and box plots of the tuning cost and the validation RMSE per grid point.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .._atomic import atomic_write, atomic_write_with
+from .._validation import as_float, as_int
+from ..errors import ConfigError, DataFileError, ValidationError
+from .study import GRID_KEYS, Study, load_study
+from .task import ROW_KEYS, run_task
+
+__all__ = ["sweep", "SweepResult"]
+
+_OWNER = "sweep"
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """A finished sweep.
+
+    Attributes
+    ----------
+    rows : list of dict
+        One result row per task, in task order (columns :data:`ROW_KEYS`).
+    out : Path
+        The output folder.
+    ran, resumed : int
+        Tasks run by this call and tasks found finished in ``out``.
+    files : dict
+        ``{"csv", "parquet" (if written), "plot"}`` -> path.
+    """
+
+    rows: list[dict[str, Any]]
+    out: Path
+    ran: int
+    resumed: int
+    files: dict[str, Path] = field(default_factory=dict)
+
+    def column(self, name: str) -> list[Any]:
+        """One column of the table."""
+        if name not in ROW_KEYS:
+            raise ValidationError(f"name of SweepResult.column must be one of {ROW_KEYS}; "
+                                  f"got {name!r}")
+        return [row[name] for row in self.rows]
+
+
+def _task_path(out: Path, index: int) -> Path:
+    return out / "tasks" / f"task-{index:06d}.json"
+
+
+def _finished(out: Path, study: Study, specs: list[dict]) -> dict[int, dict]:
+    """Check ``out`` holds this study (or nothing yet); return the finished tasks' rows."""
+    doc = study.to_dict()
+    marker = out / "study.json"
+    if marker.exists():
+        try:
+            previous = json.loads(marker.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            raise DataFileError(f"cannot read {marker}; use another output folder") from None
+        if previous != doc:
+            raise ConfigError(f"output folder {out} holds another study (its study.json "
+                              "differs); use another output folder")
+    elif out.exists() and any(out.iterdir()):
+        raise ConfigError(f"output folder {out} is not empty and holds no study.json; use "
+                          "another output folder")
+    done = {}
+    for spec in specs:
+        path = _task_path(out, spec["task"])
+        if not path.exists():
+            continue
+        try:
+            saved = json.loads(path.read_text(encoding="utf-8"))
+            row = saved["row"]
+            if saved["spec"] != spec or set(row) != set(ROW_KEYS):
+                raise ValueError
+        except (OSError, ValueError, KeyError, TypeError):
+            raise DataFileError(f"task file {path} does not belong to this study or is "
+                                "damaged; move it away to rerun the task") from None
+        done[spec["task"]] = row
+    return done
+
+
+def _connect(scheduler: str | None, workers: int, timeout: float):
+    """``(client, cluster)``: a new LocalCluster, or a client of the scheduler at an address."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+        return Client(cluster), cluster
+    if not isinstance(scheduler, str) or not scheduler:
+        raise ValidationError(f"scheduler of {_OWNER} must be an address string such as "
+                              f"'tcp://host:8786'; got {scheduler!r}")
+    try:
+        return Client(scheduler, timeout=timeout), None
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ConfigError(f"cannot reach the dask scheduler at {scheduler!r}: "
+                          f"{reason}") from None
+
+
+def _run_serial(todo: list[dict], finish: Callable[[dict], None]) -> None:
+    for spec in todo:
+        finish(run_task(spec))
+
+
+def _run_dask(todo: list[dict], client, finish: Callable[[dict], None]) -> None:
+    from dask.distributed import as_completed
+
+    futures = client.map(run_task, todo, key=[f"hystcomp-task-{s['task']}" for s in todo],
+                         pure=False)
+    try:
+        for future in as_completed(futures):
+            finish(future.result())
+    finally:
+        client.cancel(futures)
+
+
+def _csv_cell(value: Any) -> str:
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def _write_table(out: Path, rows: list[dict]) -> dict[str, Path]:
+    lines = [",".join(ROW_KEYS)] + [",".join(_csv_cell(r[k]) for k in ROW_KEYS) for r in rows]
+    files = {"csv": atomic_write(out / "results.csv", "\n".join(lines) + "\n")}
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return files
+    table = pa.table({k: [r[k] for r in rows] for k in ROW_KEYS})
+    files["parquet"] = atomic_write_with(out / "results.parquet",
+                                         lambda fh: pq.write_table(table, fh))
+    return files
+
+
+def _plot(out: Path, study: Study, rows: list[dict]) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    varying = [k for k in GRID_KEYS if len(study.grid[k]) > 1]
+    groups: dict[str, list[dict]] = {}
+    for row in rows:
+        label = "\n".join(f"{row[k]}" for k in varying) or study.name
+        groups.setdefault(label, []).append(row)
+    fig, axes = plt.subplots(1, 2, figsize=(4.0 + 1.2 * len(groups), 4.0))
+    for ax, key, title in ((axes[0], "cost", "tuning cost: closed-loop MSE [mm$^2$]"),
+                           (axes[1], "val_rmse", "validation RMSE [mm]")):
+        ax.boxplot([[r[key] for r in g] for g in groups.values()], tick_labels=list(groups))
+        ax.set_title(title, fontsize=9)
+        ax.tick_params(labelsize=7)
+    fig.suptitle(f"{study.name}: {len(rows)} tasks"
+                 + (f" ({', '.join(varying)})" if varying else ""), fontsize=10)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return atomic_write(out / "results.png", buf.getvalue())
+
+
+def sweep(study: Study | str | Path, out: str | Path, *, scheduler: str | None = None,
+          workers: int = 2, progress: bool = True, timeout: float = 10.0,
+          callback: Callable[[dict[str, Any]], Any] | None = None) -> SweepResult:
+    """Run every task of ``study`` that ``out`` does not hold yet, then write the table.
+
+    Parameters
+    ----------
+    study : Study or path
+        A :class:`~hystcomp.sweep.study.Study` or a study TOML file (validated completely
+        before anything runs).
+    out : path
+        Output folder (module docstring); created if missing, resumed if it holds this study.
+    scheduler : str, optional
+        Address of a running dask scheduler (``"tcp://host:8786"``); its workers need
+        hystcomp installed. Default: a new ``LocalCluster`` of ``workers`` processes.
+    workers : int, default 2
+        Worker processes of the LocalCluster (one thread each); 0 runs the tasks in this
+        process, one after another, without dask.
+    progress : bool, default True
+        A tqdm progress bar over the tasks.
+    timeout : float, default 10
+        Seconds to wait for ``scheduler`` before giving up.
+    callback : callable, optional
+        ``callback(row)`` after each finished task has been saved.
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    ConfigError
+        Invalid study, an output folder of another study, an unreachable scheduler: all
+        before any task starts.
+
+    Notes
+    -----
+    Each task is a pure function of its specification (seeds from the study seed and the task
+    index, :mod:`hystcomp.sweep.study`), so the table does not depend on the scheduler, the
+    number of workers, the completion order or interruptions.
+    """
+    from tqdm import tqdm
+
+    if not isinstance(study, Study):
+        study = load_study(study)
+    n_workers = as_int(workers, "workers", _OWNER, low=0)
+    wait = as_float(timeout, "timeout", _OWNER, low=0.0, low_open=True)
+    if scheduler is not None and n_workers == 0:
+        raise ValidationError(f"workers of {_OWNER} must be > 0 with a scheduler (0 runs "
+                              f"serially without dask); got scheduler = {scheduler!r}")
+    out = Path(out)
+    specs = study.tasks()
+    done = _finished(out, study, specs)
+    todo = [s for s in specs if s["task"] not in done]
+    resumed = len(done)
+    client = cluster = None
+    if todo and n_workers > 0:
+        client, cluster = _connect(scheduler, n_workers, wait)
+    atomic_write(out / "study.json", json.dumps(study.to_dict(), indent=1) + "\n")
+    bar = tqdm(total=len(specs), initial=resumed, desc=study.name, unit="task",
+               disable=not progress)
+
+    def finish(row: dict) -> None:
+        spec = specs[row["task"]]
+        atomic_write(_task_path(out, row["task"]),
+                     json.dumps({"spec": spec, "row": row}, indent=1) + "\n")
+        done[row["task"]] = row
+        bar.update(1)
+        if callback is not None:
+            callback(row)
+
+    try:
+        if client is None:
+            _run_serial(todo, finish)
+        else:
+            _run_dask(todo, client, finish)
+    finally:
+        bar.close()
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    rows = [done[s["task"]] for s in specs]
+    files = _write_table(out, rows)
+    files["plot"] = _plot(out, study, rows)
+    return SweepResult(rows=rows, out=out, ran=len(todo), resumed=resumed, files=files)

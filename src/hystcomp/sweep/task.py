@@ -1,0 +1,121 @@
+"""One sweep task: the MSMA hybrid-control problem of a grid point, tuned and validated.
+
+The problem is the tuning stage of ``hystcomp reproduce`` (:mod:`hystcomp.reproduce.setup`
+with the shipped configuration) at the task's plant, model and setup values: an
+:class:`~hystcomp.plants.MSMAActuator` with the task's temperature factor and sensor noise
+(seed ``plant_seed``), the inverse stop-PI model identified from its excitation run, the
+hybrid controller u = sat(PI^-1[yd] + PID) (Zhou et al. 2016, Fig. 5), the one-sided sine
+reference and the optional random interference (seed ``disturbance_seed``), and the
+closed-loop MSE objective with common random numbers
+(:func:`~hystcomp.tuning.closed_loop_objective`). The method then tunes the PID gains from
+the hand-tuned ones with the task's ``tuner_seed`` (``"hand"`` keeps them), and a validation
+run (:func:`hystcomp.simulate`) of the final gains on a fresh plant with sensor-noise seed
+``validation_seed`` gives out-of-sample metrics.
+
+A task is a pure function of its specification. It runs with the BLAS thread pools limited to
+one thread (threadpoolctl): dask's worker processes start with one BLAS thread, and a
+least-squares solve on two threads rounds differently, so this keeps a serial run and every
+worker bitwise equal. A worker process keeps the last few
+problems it built (identification is the costly part) and reuses them, which cannot change a
+result because the objective rewinds its noise generator before every evaluation.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+from ..plants import MSMAActuator
+
+__all__ = ["run_task", "ROW_KEYS"]
+
+#: Columns of a result row, in table order.
+ROW_KEYS = ("task", "replicate", "plant", "temperature_factor", "noise_rms", "model",
+            "n_operators", "method", "tuner_seed", "validation_seed", "kp", "ki", "kd",
+            "cost", "nit", "nfev", "val_mse", "val_rmse", "val_error_rate_percent",
+            "val_max_abs_error", "val_diverged")
+
+_PLANT_KEYS = ("plant", "temperature_factor", "noise_rms", "model", "n_operators", "samples",
+               "disturbance", "plant_seed", "disturbance_seed")
+
+
+def _plant(cfg: dict, name: str, temperature_factor: float, noise_rms: float,
+           seed: int) -> MSMAActuator:
+    from ..reproduce.setup import MECHANICS_FREQUENCY
+
+    p = cfg["plant"]
+    dynamic = name == "msma"
+    return MSMAActuator(sample_time=p["sample_time"], noise_rms=noise_rms,
+                        temperature_factor=temperature_factor,
+                        coil_time_constant=p["coil_time_constant"] if dynamic else None,
+                        natural_frequency=MECHANICS_FREQUENCY if dynamic else None,
+                        seed=seed)
+
+
+@functools.lru_cache(maxsize=4)
+def _problem(plant: str, temperature_factor: float, noise_rms: float, model: str,
+             n_operators: int, samples: int, disturbance: float, plant_seed: int,
+             disturbance_seed: int) -> dict[str, Any]:
+    from ..reproduce.config import load_config
+    from ..reproduce.setup import (gain_bounds, identify, make_hybrid, make_interference,
+                                   make_reference)
+    from ..tuning import closed_loop_objective
+
+    cfg = load_config(identification__n_operators=n_operators,
+                      identification__monotone=model == "inverse-pi",
+                      reference__samples=samples, interference__amplitude=disturbance)
+    actuator = _plant(cfg, plant, temperature_factor, noise_rms, plant_seed)
+    inverse = identify(cfg, actuator)[1].model
+    reference = make_reference(cfg)
+    interference = make_interference(cfg, disturbance_seed) if disturbance > 0 else None
+    hand = tuple(cfg["pid"]["hand_tuned"])
+    template = make_hybrid(cfg, inverse, hand, actuator.input_range)
+    return {"cfg": cfg, "template": template, "reference": reference,
+            "interference": interference, "hand": hand,
+            "bounds": gain_bounds(cfg), "init_spread": cfg["tuning"]["init_spread"],
+            "objective": closed_loop_objective(actuator, template, reference, interference)}
+
+
+def run_task(spec: dict[str, Any]) -> dict[str, Any]:
+    """Run the task ``spec`` (one entry of :meth:`Study.tasks`); returns its result row.
+
+    Returns
+    -------
+    dict
+        The :data:`ROW_KEYS`: the task's grid values and seeds, the final gains, ``cost``
+        (tuning objective: closed-loop MSE in mm^2 at the final gains), iterations and
+        evaluations of the method, and the validation run's MSE, RMSE, error rate, max |e|
+        and divergence flag.
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return _run(spec)
+
+
+def _run(spec: dict[str, Any]) -> dict[str, Any]:
+    from ..simulate import simulate
+    from ..tuning import crossover_pso, evaluate_gains, pso
+
+    prob = _problem(*(spec[k] for k in _PLANT_KEYS))
+    if spec["method"] == "hand":
+        gains, cost, nit, nfev = prob["hand"], evaluate_gains(prob["objective"], prob["hand"]), 0, 1
+    else:
+        method = crossover_pso if spec["method"] == "crossover-pso" else pso
+        res = method(prob["objective"], prob["hand"], prob["bounds"],
+                     n_particles=spec["particles"], max_iter=spec["iterations"],
+                     init_spread=prob["init_spread"], seed=spec["tuner_seed"])
+        gains, cost, nit, nfev = tuple(res.x), res.fun, res.nit, res.nfev
+    gains = tuple(float(g) for g in gains)
+    plant = _plant(prob["cfg"], spec["plant"], spec["temperature_factor"], spec["noise_rms"],
+                   spec["validation_seed"])
+    val = simulate(plant, prob["template"].with_gains(*gains), prob["reference"],
+                   prob["interference"])
+    row = {k: spec[k] for k in ROW_KEYS[:10]}
+    row.update(kp=gains[0], ki=gains[1], kd=gains[2], cost=float(cost), nit=int(nit),
+               nfev=int(nfev), val_mse=float(val.metrics["mse"]),
+               val_rmse=float(val.metrics["rmse"]),
+               val_error_rate_percent=float(val.metrics["error_rate_percent"]),
+               val_max_abs_error=float(val.metrics["max_abs_error"]),
+               val_diverged=bool(val.diverged))
+    return row
