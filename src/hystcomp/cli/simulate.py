@@ -138,7 +138,7 @@ def _save_png(fig, path: Path) -> None:
                    "time step of a reference CSV].")
 @click.option("--disturbance", "disturbance_spec", default=None,
               help="Output interference: an amplitude A (the paper's bounded random "
-                   "interference, |d| <= A, 10 ms knots) or a CSV file with columns t, d.")
+                   "interference, abs(d) <= A, 10 ms knots) or a CSV file with columns t, d.")
 @click.option("--seed", default=0, show_default=True, type=int,
               help="Seed of the interference; seed + 1 seeds the sensor noise.")
 @click.option("--kp", default=0.3, show_default=True, type=float, help="PID Kp [input/output].")

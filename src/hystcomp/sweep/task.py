@@ -84,7 +84,7 @@ def run_task(spec: dict[str, Any]) -> dict[str, Any]:
     dict
         The :data:`ROW_KEYS`: the task's grid values and seeds, the final gains, ``cost``
         (tuning objective: closed-loop MSE in mm^2 at the final gains), iterations and
-        evaluations of the method, and the validation run's MSE, RMSE, error rate, max |e|
+        evaluations of the method, and the validation run's MSE, RMSE, error rate, max abs error
         and divergence flag.
     """
     from threadpoolctl import threadpool_limits

@@ -1,0 +1,96 @@
+"""The documentation builds with warnings as errors; pages for the API, the CLI, the tutorial."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+NOTEBOOK = {"cells": [{"cell_type": "markdown", "id": "intro", "metadata": {},
+                       "source": ["# Tutorial\n", "A *stand-in*."]},
+                      {"cell_type": "code", "execution_count": None, "id": "code", "metadata": {},
+                       "outputs": [], "source": ["import hystcomp"]}],
+            "metadata": {"kernelspec": {"display_name": "Python 3", "language": "python",
+                                        "name": "python3"},
+                         "language_info": {"name": "python"}},
+            "nbformat": 4, "nbformat_minor": 5}
+
+
+def _root_with_tutorial(folder: Path) -> Path:
+    """A repository root: this repo's src and its tutorial notebook, or a stand-in without one
+    (so the notebook path of the build is exercised either way)."""
+    root = folder / "repo"
+    (root / "examples").mkdir(parents=True)
+    (root / "src").symlink_to(ROOT / "src")
+    tutorial = ROOT / "examples" / "tutorial.ipynb"
+    if tutorial.exists():
+        shutil.copyfile(tutorial, root / "examples" / "tutorial.ipynb")
+    else:
+        (root / "examples" / "tutorial.ipynb").write_text(json.dumps(NOTEBOOK))
+    return root
+
+
+def test_docs_build_with_warnings_as_errors(tmp_path):
+    src = tmp_path / "docs"
+    shutil.copytree(ROOT / "docs", src, ignore=shutil.ignore_patterns("_build", "_generated"))
+    env = {**os.environ, "HYSTCOMP_ROOT": str(_root_with_tutorial(tmp_path))}
+    out = subprocess.run([sys.executable, "-m", "sphinx", "-W", "-b", "html", "-q", str(src),
+                          str(tmp_path / "html")], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr[-3000:]
+    html = tmp_path / "html"
+    pi_page = (html / "_generated" / "api" / "hystcomp.models.pi.html").read_text()
+    # the PIModel page shows its equation (MathJax) and its example
+    assert 'id="hystcomp.models.pi.PIModel"' in pi_page
+    assert "math notranslate" in pi_page and "mathjax" in pi_page.lower()
+    assert "Examples" in pi_page and "&gt;&gt;&gt;" in pi_page
+    from hystcomp.cli.main import cli
+
+    for name in cli.commands:  # one page per command, generated from click
+        page = (html / "_generated" / "cli" / f"{name}.html").read_text()
+        assert f"hystcomp {name}" in page
+    assert "--scheduler" in (html / "_generated" / "cli" / "sweep.html").read_text()
+    theory = (html / "theory.html").read_text()
+    assert "Krej" in theory and "Zhou2016" in theory
+    assert "Tutorial" in (html / "_generated" / "tutorial.html").read_text()
+    assert "_generated/tutorial.html" in (html / "index.html").read_text()
+
+
+def _conf_generate(root: Path, docs: Path) -> None:
+    """Run docs/conf.py (its page generation) with ``root`` as the repository root."""
+    spec = importlib.util.spec_from_file_location("_hystcomp_docs_conf", docs / "conf.py")
+    module = importlib.util.module_from_spec(spec)
+    old = os.environ.get("HYSTCOMP_ROOT")
+    os.environ["HYSTCOMP_ROOT"] = str(root)
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        if old is None:
+            del os.environ["HYSTCOMP_ROOT"]
+        else:
+            os.environ["HYSTCOMP_ROOT"] = old
+
+
+def test_tutorial_is_included_only_when_present(tmp_path):
+    docs = tmp_path / "docs"
+    shutil.copytree(ROOT / "docs", docs, ignore=shutil.ignore_patterns("_build", "_generated"))
+    root = tmp_path / "repo"
+    (root / "examples").mkdir(parents=True)
+    (root / "src").symlink_to(ROOT / "src")
+    toc = docs / "_generated" / "tutorial_toc.rst.inc"
+    _conf_generate(root, docs)
+    assert toc.read_text() == "" and not (docs / "_generated" / "tutorial.ipynb").exists()
+    notebook = NOTEBOOK
+    (root / "examples" / "tutorial.ipynb").write_text(json.dumps(notebook))
+    _conf_generate(root, docs)
+    assert "_generated/tutorial" in toc.read_text()
+    assert json.loads((docs / "_generated" / "tutorial.ipynb").read_text()) == notebook
+    (root / "examples" / "tutorial.ipynb").unlink()
+    _conf_generate(root, docs)
+    assert toc.read_text() == "" and not (docs / "_generated" / "tutorial.ipynb").exists()
