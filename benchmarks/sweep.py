@@ -63,7 +63,7 @@ def main() -> None:
         serial, rows_serial = _timed(study, warm, tmp / "serial", workers=0)
         t0 = time.perf_counter()
         with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                          dashboard_address=None) as cluster:
+                          dashboard_address=":0") as cluster:
             startup = time.perf_counter() - t0
             parallel, rows_dask = _timed(study, warm, tmp / "dask",
                                          scheduler=cluster.scheduler_address)

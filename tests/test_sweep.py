@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from hystcomp.cli import main
-from hystcomp.errors import ConfigError, DataFileError
+from hystcomp.errors import ConfigError, DataFileError, ValidationError
 from hystcomp.sweep import ROW_KEYS, Study, load_study, sweep
 
 from ._cli import error_line
@@ -29,7 +29,7 @@ TINY = {
 def cluster():
     """One 2-worker LocalCluster for the module (start-up is the slow part)."""
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as c:
+                                  dashboard_address=":0") as c:
         yield c
 
 
@@ -86,7 +86,7 @@ def test_serial_equals_two_worker_cluster(serial_run, cluster, tmp_path):
     assert (res.files["csv"].read_bytes() == serial_run.files["csv"].read_bytes())
 
 
-def test_interrupted_sweep_resumes_to_the_same_table(serial_run, cluster, tmp_path):
+def test_interrupted_sweep_resumes_to_the_same_table(serial_run, tmp_path):
     out = tmp_path / "resume"
     seen = []
 
@@ -96,8 +96,8 @@ def test_interrupted_sweep_resumes_to_the_same_table(serial_run, cluster, tmp_pa
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        sweep(_tiny_file(tmp_path), out, scheduler=cluster.scheduler_address, progress=False,
-              callback=stop_after_two)
+        # the default executor, a LocalCluster of its own, here with one worker
+        sweep(_tiny_file(tmp_path), out, workers=1, progress=False, callback=stop_after_two)
     assert sorted(p.name for p in (out / "tasks").iterdir()) == sorted(
         f"task-{i:06d}.json" for i in seen)
     assert not (out / "results.csv").exists()
@@ -108,6 +108,16 @@ def test_interrupted_sweep_resumes_to_the_same_table(serial_run, cluster, tmp_pa
     assert res.files["csv"].read_bytes() == serial_run.files["csv"].read_bytes()
     again = sweep(_tiny_file(tmp_path), out, workers=0, progress=False)
     assert again.ran == 0 and again.resumed == 4 and again.rows == serial_run.rows
+
+
+def test_top_level_sweep_is_the_function():
+    import sys
+
+    import hystcomp
+
+    # the package attribute is the function; the subpackage is importable by its full name
+    assert hystcomp.sweep is sweep is sys.modules["hystcomp.sweep.runner"].sweep
+    assert "sweep" in hystcomp.__all__
 
 
 def test_task_seeds_are_the_spawned_seed_sequence():
@@ -194,6 +204,13 @@ def test_output_folder_of_another_study_is_refused(serial_run, tmp_path):
     with pytest.raises(ConfigError, match="is not empty and holds no study.json"):
         sweep(Study.from_dict(TINY), tmp_path, workers=0, progress=False)
     assert (tmp_path / "user.txt").read_text() == "mine"
+    with pytest.raises(ConfigError, match="user.txt is a file"):
+        sweep(Study.from_dict(TINY), tmp_path / "user.txt", workers=0, progress=False)
+    with pytest.raises(ValidationError, match="workers of sweep must be > 0 with a scheduler"):
+        sweep(Study.from_dict(TINY), tmp_path / "new", workers=0, scheduler="tcp://h:1")
+    with pytest.raises(ValidationError, match="workers of sweep must be >= 0"):
+        sweep(Study.from_dict(TINY), tmp_path / "new", workers=-1)
+    assert not (tmp_path / "new").exists()
 
 
 def test_damaged_task_file_is_reported(serial_run, tmp_path):

@@ -137,15 +137,19 @@ def _sample_time(block: Any, sample_time: float | None, owner: str) -> float:
     return as_float(sample_time, "sample_time", owner, low=0.0, low_open=True)
 
 
-def _plant_snapshots(plant, history: int, owner: str) -> _Snapshots:
-    _has_step(plant, "plant", owner)
-    return _Snapshots(plant, lambda p, u: p.step(u), as_int(history, "history", owner, low=1))
-
-
-def _controller_snapshots(controller, history: int, owner: str) -> _Snapshots:
-    _has_step(controller, "controller", owner)
-    return _Snapshots(controller, lambda c, r, y: c.step(r, y),
+def _snapshots(block, role: str, history: int, owner: str) -> _Snapshots:
+    """Snapshots of a plant (``step(u)``) or a controller (``step(r, y)``)."""
+    _has_step(block, role, owner)
+    return _Snapshots(block, lambda b, *inputs: b.step(*inputs),
                       as_int(history, "history", owner, low=1))
+
+
+def _block_system(snaps: _Snapshots, inputs: list[str], output: str, ts: float, name: str):
+    """A one-state (``handle``) discrete nlsys over ``snaps``."""
+    return _control().nlsys(lambda t, x, u, p: [snaps.advance(x[0], u)[1]],
+                            lambda t, x, u, p: [snaps.advance(x[0], u)[0]],
+                            inputs=inputs, outputs=[output], states=["handle"], dt=ts,
+                            name=name)
 
 
 def plant_system(plant: Any, *, sample_time: float | None = None, name: str | None = None,
@@ -169,14 +173,10 @@ def plant_system(plant: Any, *, sample_time: float | None = None, name: str | No
     control.NonlinearIOSystem
         One state, ``handle`` (0 = the plant after ``reset()``).
     """
-    ct = _control()
     owner = "plant_system"
     ts = _sample_time(plant, sample_time, owner)
-    snaps = _plant_snapshots(plant, history, owner)
-    return ct.nlsys(lambda t, x, u, p: [snaps.advance(x[0], u)[1]],
-                    lambda t, x, u, p: [snaps.advance(x[0], u)[0]],
-                    inputs=["u"], outputs=["y"], states=["handle"], dt=ts,
-                    name=name or "plant")
+    return _block_system(_snapshots(plant, "plant", history, owner), ["u"], "y", ts,
+                         name or "plant")
 
 
 def controller_system(controller: Any, *, sample_time: float | None = None,
@@ -200,14 +200,10 @@ def controller_system(controller: Any, *, sample_time: float | None = None,
     -------
     control.NonlinearIOSystem
     """
-    ct = _control()
     owner = "controller_system"
     ts = _sample_time(controller, sample_time, owner)
-    snaps = _controller_snapshots(controller, history, owner)
-    return ct.nlsys(lambda t, x, u, p: [snaps.advance(x[0], u)[1]],
-                    lambda t, x, u, p: [snaps.advance(x[0], u)[0]],
-                    inputs=["r", "y"], outputs=["u"], states=["handle"], dt=ts,
-                    name=name or "controller")
+    return _block_system(_snapshots(controller, "controller", history, owner), ["r", "y"], "u",
+                         ts, name or "controller")
 
 
 def closed_loop_system(plant: Any, controller: Any, *, sample_time: float | None = None,
@@ -246,8 +242,8 @@ def closed_loop_system(plant: Any, controller: Any, *, sample_time: float | None
         ts = _sample_time(plant, sample_time, owner)
     y0 = None if initial_measurement is None else as_float(initial_measurement,
                                                            "initial_measurement", owner)
-    plant_snaps = _plant_snapshots(plant, history, owner)
-    ctrl_snaps = _controller_snapshots(controller, history, owner)
+    plant_snaps = _snapshots(plant, "plant", history, owner)
+    ctrl_snaps = _snapshots(controller, "controller", history, owner)
 
     def evaluate(x, w):
         r, d_in, d_out = (float(v) for v in w)

@@ -72,6 +72,8 @@ def _task_path(out: Path, index: int) -> Path:
 def _finished(out: Path, study: Study, specs: list[dict]) -> dict[int, dict]:
     """Check ``out`` holds this study (or nothing yet); return the finished tasks' rows."""
     doc = study.to_dict()
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"output folder {out} is a file; give a folder")
     marker = out / "study.json"
     if marker.exists():
         try:
@@ -107,7 +109,7 @@ def _connect(scheduler: str | None, workers: int, timeout: float):
 
     if scheduler is None:
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=":0", silence_logs=logging.ERROR)
         return Client(cluster), cluster
     if not isinstance(scheduler, str) or not scheduler:
         raise ValidationError(f"scheduler of {_OWNER} must be an address string such as "
