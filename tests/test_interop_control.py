@@ -117,7 +117,9 @@ def test_plant_system_equals_plant_simulate_and_leaves_the_plant_alone():
     out = ct.input_output_response(hci.plant_system(plant), np.arange(u.size) * TS, u).outputs
     np.testing.assert_allclose(out, hc.MSMAActuator(noise_rms=0.0).simulate(u), rtol=0,
                                atol=1e-12)
-    assert np.all(plant.state == hc.MSMAActuator(noise_rms=0.0).state)  # not stepped
+    # the plant itself was not stepped: it still responds like a fresh one
+    fresh = hc.MSMAActuator(noise_rms=0.0)
+    assert [plant.step(v) for v in (0.5, 0.3)] == [fresh.step(v) for v in (0.5, 0.3)]
 
 
 def test_expired_handle_and_missing_sample_time_are_refused():

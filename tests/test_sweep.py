@@ -254,3 +254,15 @@ def test_cli_serial_run_and_resume(tmp_path, capsys):
     assert main(["sweep", str(study), "--out", str(out), "--serial"]) == 0
     assert "1 tasks (0 run, 1 resumed)" in capsys.readouterr().out
     assert (out / "results.csv").exists() and (out / "results.png").exists()
+
+
+def test_missing_optional_dependency_is_one_clean_error(tmp_path, monkeypatch, capsys):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "distributed" else real(name, *a))
+    study = _toml({"grid": {"method": "hand"}}, tmp_path / "s.toml")
+    assert main(["sweep", str(study), "--out", str(tmp_path / "o")]) == 2
+    assert 'needs distributed: pip install "hystcomp[sweep]"' in error_line(capsys)
+    assert not (tmp_path / "o").exists()

@@ -16,6 +16,7 @@ Output folder
 
 from __future__ import annotations
 
+import importlib.util
 import io
 import json
 import logging
@@ -26,7 +27,7 @@ from typing import Any
 
 from .._atomic import atomic_write, atomic_write_with
 from .._validation import as_float, as_int
-from ..errors import ConfigError, DataFileError, ValidationError
+from ..errors import ConfigError, DataFileError, HystcompError, ValidationError
 from .study import GRID_KEYS, Study, load_study
 from .task import ROW_KEYS, run_task
 
@@ -103,8 +104,14 @@ def _finished(out: Path, study: Study, specs: list[dict]) -> dict[int, dict]:
     return done
 
 
+def _require(module: str, purpose: str) -> None:
+    if importlib.util.find_spec(module) is None:
+        raise HystcompError(f"{purpose} needs {module}: pip install \"hystcomp[sweep]\"")
+
+
 def _connect(scheduler: str | None, workers: int, timeout: float):
     """``(client, cluster)``: a new LocalCluster, or a client of the scheduler at an address."""
+    _require("distributed", "a sweep on dask (without --serial / workers=0)")
     from dask.distributed import Client, LocalCluster
 
     if scheduler is None:
@@ -227,6 +234,7 @@ def sweep(study: Study | str | Path, out: str | Path, *, scheduler: str | None =
     """
     from tqdm import tqdm
 
+    _require("threadpoolctl", "hystcomp.sweep")
     if not isinstance(study, Study):
         study = load_study(study)
     n_workers = as_int(workers, "workers", _OWNER, low=0)
