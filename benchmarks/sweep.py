@@ -4,13 +4,17 @@ The study (``--tasks`` swarm runs on the MSMA hybrid-control problem: 500-operat
 inverse, ``--samples``-sample loop, N = 8, ``--iterations`` iterations, methods alternating
 crossover PSO / classical PSO, 0.02 mm interference) runs
 
-1. serially in this process (``workers=0``), the baseline;
+1. serially in this process (``workers=0``), the baseline. The tuning objective already
+   spreads each swarm evaluation over ``os.cpu_count()`` threads, so this baseline uses both
+   cores part of the time; for reference the same serial run is also timed pinned to one
+   core (``os.sched_setaffinity``, Linux);
 2. on a 2-worker LocalCluster (one thread per worker), timed from the moment the cluster is
    up (start-up reported separately), into a fresh output folder.
 
-Both runs start with a warm-up sweep of one task on the same executor, so numba's cache
-loading and each worker's identification of the inverse are outside the timed part on both
-sides, and both tables must be identical (checked). The speed-up is serial time / cluster
+Before the timed part, this process and every worker run one task of the study with zero
+iterations (``Client.run`` on each worker), so numba's cache loading and the identification
+of the inverse (cached per process) are outside the timing on both sides; the tables must be
+identical (checked). The speed-up is serial time / cluster
 time measured in the same run. On a machine whose cores are shared with other work the
 speed-up drops below the core count; the script prints the load average beside it.
 
@@ -27,7 +31,7 @@ from pathlib import Path
 
 from _common import machine
 
-from hystcomp.sweep import Study, sweep
+from hystcomp.sweep import Study, run_task, sweep
 
 
 def _study(tasks: int, samples: int, iterations: int) -> Study:
@@ -37,10 +41,9 @@ def _study(tasks: int, samples: int, iterations: int) -> Study:
         "setup": {"samples": samples, "iterations": iterations, "disturbance": 0.02}})
 
 
-def _timed(study: Study, warm: Study, out: Path, **kwargs) -> tuple[float, list]:
-    sweep(warm, out / "warm", progress=False, **kwargs)
+def _timed(study: Study, out: Path, **kwargs) -> tuple[float, list]:
     t0 = time.perf_counter()
-    res = sweep(study, out / "run", progress=False, **kwargs)
+    res = sweep(study, out, progress=False, **kwargs)
     return time.perf_counter() - t0, res.rows
 
 
@@ -50,30 +53,39 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=5000)
     parser.add_argument("--iterations", type=int, default=10)
     args = parser.parse_args()
-    from dask.distributed import LocalCluster
+    from dask.distributed import Client, LocalCluster
 
     print(f"machine: {machine()}")
     study = _study(args.tasks, args.samples, args.iterations)
-    # one replicate of each method: every worker identifies the (shared) inverse once
-    warm = _study(2, args.samples, 0)
+    warm = dict(study.tasks()[0], iterations=0)  # the same problem, identified once
     print(f"study: {len(study.tasks())} tasks, {args.samples} samples, N = 8, "
           f"{args.iterations} iterations, 500-operator inverse")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        serial, rows_serial = _timed(study, warm, tmp / "serial", workers=0)
+        run_task(warm)
+        serial, rows_serial = _timed(study, tmp / "serial", workers=0)
+        cores = os.sched_getaffinity(0)
+        os.sched_setaffinity(0, {min(cores)})
+        try:
+            pinned, rows_pinned = _timed(study, tmp / "pinned", workers=0)
+        finally:
+            os.sched_setaffinity(0, cores)  # before the cluster: workers inherit it
         t0 = time.perf_counter()
         with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                           dashboard_address=":0") as cluster:
             startup = time.perf_counter() - t0
-            parallel, rows_dask = _timed(study, warm, tmp / "dask",
-                                         scheduler=cluster.scheduler_address)
-    assert rows_serial == rows_dask, "serial and cluster tables differ"
+            with Client(cluster) as client:
+                client.run(run_task, warm)
+            parallel, rows_dask = _timed(study, tmp / "dask", scheduler=cluster.scheduler_address)
+    assert rows_serial == rows_dask == rows_pinned, "serial and cluster tables differ"
     load = os.getloadavg()
     print(f"serial (this process)        {serial:7.2f} s")
+    print(f"serial, pinned to one core   {pinned:7.2f} s")
     print(f"2-worker LocalCluster        {parallel:7.2f} s   (+ {startup:.1f} s cluster "
           "start-up, not included)")
     print(f"speed-up                     {serial / parallel:7.2f}x  (tables identical; load "
           f"average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} on {os.cpu_count()} cores)")
+    print(f"speed-up vs one-core serial  {pinned / parallel:7.2f}x")
 
 
 if __name__ == "__main__":
