@@ -66,7 +66,11 @@ def test_closed_loop_equals_simulate_on_pi_plant_with_disturbances():
     d_in = 0.05 * rng.standard_normal(n)
     d_out = 0.02 * rng.standard_normal(n)
     loop = hci.closed_loop_system(plant, ctrl)
-    assert loop.dt == TS  # PIPlant has no sample time: the PID's
+    assert loop.dt == TS and loop.name == "closed_loop"  # PIPlant has no sample time: the PID's
+    named = hci.closed_loop_system(plant, ctrl, sample_time=2 * TS, name="cl", history=3)
+    assert named.dt == 2 * TS and named.name == "cl"
+    c = hci.controller_system(ctrl, sample_time=3 * TS, name="pid")
+    assert c.dt == 3 * TS and c.name == "pid" and c.input_labels == ["r", "y"]
     # simulate takes one disturbance entry at a time: an input-only and an output-only run
     got_in = _respond(loop, [r, d_in, 0 * r]).outputs
     sim_in = hc.simulate(plant, ctrl, r, hc.signals.Disturbance(t, d_in, "input"))

@@ -266,3 +266,23 @@ def test_missing_optional_dependency_is_one_clean_error(tmp_path, monkeypatch, c
     assert main(["sweep", str(study), "--out", str(tmp_path / "o")]) == 2
     assert 'needs distributed: pip install "hystcomp[sweep]"' in error_line(capsys)
     assert not (tmp_path / "o").exists()
+
+
+def test_grid_values_and_setup_seeds_reach_the_problem(tmp_path):
+    base = {"grid": {"method": "hand", "n_operators": 20, "model": ["inverse-pi",
+                                                                    "inverse-pi-free"],
+                     "temperature_factor": [0.8, 1.0]},
+            "setup": {"samples": 300, "disturbance": 0.01}}
+    rows = sweep(Study.from_dict(base), tmp_path / "a", workers=0, progress=False).rows
+    # product in GRID_KEYS order: temperature_factor is an outer dimension of model
+    assert [(r["temperature_factor"], r["model"]) for r in rows] == [
+        (0.8, "inverse-pi"), (0.8, "inverse-pi-free"), (1.0, "inverse-pi"),
+        (1.0, "inverse-pi-free")]
+    assert len({r["cost"] for r in rows}) == 4  # each grid value changes the loop
+    for key in ("plant_seed", "disturbance_seed"):
+        doc = {**base, "setup": {**base["setup"], key: 5}}
+        other = sweep(Study.from_dict(doc), tmp_path / key, workers=0, progress=False).rows
+        assert all(o["cost"] != r["cost"] for o, r in zip(other, rows)), key
+        # the validation run has its own noise seed: unchanged by the tuning run's seeds
+        if key == "plant_seed":
+            assert [o["validation_seed"] for o in other] == [r["validation_seed"] for r in rows]
