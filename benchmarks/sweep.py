@@ -11,10 +11,10 @@ crossover PSO / classical PSO, 0.02 mm interference) runs
 2. on a 2-worker LocalCluster (one thread per worker), timed from the moment the cluster is
    up (start-up reported separately), into a fresh output folder.
 
-Before the timed part, this process and every worker run one task of the study with zero
-iterations (``Client.run`` on each worker), so numba's cache loading and the identification
-of the inverse (cached per process) are outside the timing on both sides; the tables must be
-identical (checked). The speed-up is serial time / cluster
+Before the timed part, this process runs a two-task sweep of the same problem with zero
+iterations (imports of the table and plot code, numba's cache, the identification of the
+inverse, which each process caches) and every worker runs one such task (``Client.run``), so
+none of that is timed on either side; the tables must be identical (checked). The speed-up is serial time / cluster
 time measured in the same run. On a machine whose cores are shared with other work the
 speed-up drops below the core count; the script prints the load average beside it.
 
@@ -62,7 +62,7 @@ def main() -> None:
           f"{args.iterations} iterations, 500-operator inverse")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        run_task(warm)
+        sweep(_study(2, args.samples, 0), tmp / "warm", workers=0, progress=False)
         serial, rows_serial = _timed(study, tmp / "serial", workers=0)
         cores = os.sched_getaffinity(0)
         os.sched_setaffinity(0, {min(cores)})
