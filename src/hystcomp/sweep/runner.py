@@ -177,7 +177,7 @@ def _plot(out: Path, study: Study, rows: list[dict]) -> Path:
     for row in rows:
         label = "\n".join(f"{row[k]}" for k in varying) or study.name
         groups.setdefault(label, []).append(row)
-    fig, axes = plt.subplots(1, 2, figsize=(4.0 + 1.2 * len(groups), 4.0))
+    fig, axes = plt.subplots(1, 2, figsize=(4.0 + 1.2 * len(groups), 4.0), layout="constrained")
     for ax, key, title in ((axes[0], "cost", "tuning cost: closed-loop MSE [mm$^2$]"),
                            (axes[1], "val_rmse", "validation RMSE [mm]")):
         ax.boxplot([[r[key] for r in g] for g in groups.values()], tick_labels=list(groups))
