@@ -14,8 +14,8 @@ crossover PSO / classical PSO, 0.02 mm interference) runs
 Before the timed part, this process runs a two-task sweep of the same problem with zero
 iterations (imports of the table and plot code, numba's cache, the identification of the
 inverse, which each process caches) and every worker runs one such task (``Client.run``), so
-none of that is timed on either side; the tables must be identical (checked). The speed-up is serial time / cluster
-time measured in the same run. On a machine whose cores are shared with other work the
+none of that is timed on either side; the tables must be identical (checked). The speed-up
+is serial time / cluster time measured in the same run. On a machine whose cores are shared with other work the
 speed-up drops below the core count; the script prints the load average beside it.
 
 Run: ``PYTHONPATH=src python benchmarks/sweep.py [--tasks 8] [--samples 5000] [--iterations 10]``.

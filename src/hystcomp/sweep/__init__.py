@@ -1,8 +1,8 @@
 """Studies over seeds, plants, plant parameters, models and tuning methods, on dask.distributed.
 
-:func:`sweep` runs a study file (:mod:`hystcomp.sweep.study`) task by task (:mod:`hystcomp.sweep.task`)
-on a ``LocalCluster``, an existing scheduler or serially, resumably, into a tidy table and plots
-(:mod:`hystcomp.sweep.runner`). Needs the optional extra ``[sweep]`` for dask.
+:func:`sweep` runs a study file (:mod:`hystcomp.sweep.study`) task by task
+(:mod:`hystcomp.sweep.task`) on a ``LocalCluster``, an existing scheduler or serially,
+resumably, into a tidy table and plots (:mod:`hystcomp.sweep.runner`). Needs the optional extra ``[sweep]`` for dask.
 
 ``hystcomp.sweep`` at the package's top level is the function :func:`sweep`; this subpackage
 stays importable by its full name (``from hystcomp.sweep import load_study``).
