@@ -13,6 +13,7 @@ from .export import export
 from .identify import identify
 from .reproduce import reproduce
 from .simulate import simulate
+from .sweep import sweep
 from .tune import tune
 
 
@@ -37,6 +38,7 @@ cli.add_command(export)
 cli.add_command(identify)
 cli.add_command(reproduce)
 cli.add_command(simulate)
+cli.add_command(sweep)
 cli.add_command(tune)
 
 
