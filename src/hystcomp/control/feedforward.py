@@ -8,6 +8,7 @@ from .._kernels import control as _kc
 from .._kernels import operators as _ko
 from .._validation import as_signal
 from ..models import PIModel, StopPIModel
+from ..operators import StopState, as_stop_state
 
 __all__ = ["InverseFeedforward"]
 
@@ -38,29 +39,53 @@ class InverseFeedforward:
     True
     """
 
-    def __init__(self, inverse_model: PIModel | StopPIModel) -> None:
+    def __init__(self, inverse_model: PIModel | StopPIModel, *,
+                 initial_state: np.ndarray | StopState | None = None) -> None:
+        owner = "InverseFeedforward"
         if isinstance(inverse_model, StopPIModel):
             self._kind = _kc.FF_STOP
+            state = as_stop_state(initial_state, inverse_model.n_operators, owner)
         elif isinstance(inverse_model, PIModel):
             self._kind = _kc.FF_PLAY
+            state = inverse_model._checked_state(initial_state, True)
         else:
             raise TypeError("inverse_model of InverseFeedforward must be a PIModel or "
                             f"StopPIModel; got {type(inverse_model).__name__}")
         self.inverse_model = inverse_model
+        self.initial_state = None if initial_state is None else state
+        self._state0 = state
         self._thresholds = inverse_model.thresholds
         self._weights = inverse_model.weights
         self._x1 = np.empty(1)
         self._y1 = np.empty(1)
         self.reset()
 
+    @classmethod
+    def from_model(cls, forward_model: PIModel | StopPIModel,
+                   state: np.ndarray | StopState | None = None) -> "InverseFeedforward":
+        """The exact compensator of ``forward_model`` in the model state ``state``.
+
+        :math:`u(k) = \\Gamma^{-1}[y_d](k)` with the analytical inverse
+        ``forward_model.inverse()`` started from ``forward_model.inverse_state(state)``
+        (Krejci & Kuhnen 2001; THEORY.md section 3): the inverse state is the one whose output
+        brings the model from ``state`` to ``y_d``, so ``forward_model`` driven by ``u`` from
+        ``state`` gives ``y_d`` to round-off, also with an offset :math:`c \\ne 0`.
+        """
+        if not isinstance(forward_model, (PIModel, StopPIModel)):
+            raise TypeError("forward_model of InverseFeedforward.from_model must be a PIModel "
+                            f"or StopPIModel; got {type(forward_model).__name__}")
+        return cls(forward_model.inverse(), initial_state=forward_model.inverse_state(state))
+
     def _fresh_state(self) -> tuple[np.ndarray, np.ndarray]:
         m = self.inverse_model
         linear = m.linear_weight if self._kind == _kc.FF_STOP else m.p0
-        fp = np.array([linear, m.offset, 0.0])
-        return fp, np.zeros(m.n_operators)
+        s = self._state0
+        if self._kind == _kc.FF_STOP:
+            return np.array([linear, m.offset, s.last_input]), s.outputs.copy()
+        return np.array([linear, m.offset, 0.0]), s.copy()
 
     def reset(self) -> None:
-        """Return the inverse model to its zero state."""
+        """Return the inverse model to its initial state."""
         self._fp, self._ops = self._fresh_state()
 
     def step(self, reference_k: float, measurement_k: float = 0.0) -> float:
@@ -69,7 +94,7 @@ class InverseFeedforward:
                                     self._fp, self._ops, self._x1, self._y1)
 
     def signal(self, reference) -> np.ndarray:
-        """The feedforward over a whole reference from the zero state (the streaming state is
+        """The feedforward over a whole reference from the initial state (the streaming state is
         not touched); equals :meth:`reset` followed by :meth:`step` on every sample, bitwise."""
         r = as_signal(reference, "reference", "InverseFeedforward")
         fp, ops = self._fresh_state()
@@ -81,4 +106,5 @@ class InverseFeedforward:
         return u
 
     def __repr__(self) -> str:
-        return f"InverseFeedforward({self.inverse_model!r})"
+        init = "" if self.initial_state is None else ", initial_state=..."
+        return f"InverseFeedforward({self.inverse_model!r}{init})"

@@ -54,7 +54,9 @@ class HybridController:
 
     def with_gains(self, kp: float, ki: float, kd: float) -> "HybridController":
         """The same controller with other PID gains (fresh state, same feedforward model)."""
-        return HybridController(InverseFeedforward(self.feedforward.inverse_model),
+        ff = self.feedforward
+        return HybridController(InverseFeedforward(ff.inverse_model,
+                                                   initial_state=ff.initial_state),
                                 self.pid.with_gains(kp, ki, kd), u_min=self.u_min,
                                 u_max=self.u_max)
 
