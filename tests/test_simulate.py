@@ -144,12 +144,13 @@ def test_batched_python_fallback_matches_compiled():
     np.testing.assert_allclose(a.mse, b.mse, rtol=1e-9)
 
 
-def test_plot_returns_three_figures():
+def test_plot_returns_one_figure_with_three_panels():
     from matplotlib.figure import Figure
 
-    figs = simulate(StaticPIPlant(), _hybrid(), REF, start=100).plot()
-    assert set(figs) == {"tracking", "loop", "error"}
-    assert all(isinstance(f, Figure) for f in figs.values())
+    fig = simulate(StaticPIPlant(), _hybrid(), REF, start=100).plot()
+    assert isinstance(fig, Figure)
+    assert [ax.get_xlabel().split(" [")[0] for ax in fig.axes] == ["time", "command $u$",
+                                                                  "time"]
 
 
 def test_import_does_not_load_matplotlib():

@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import os
+import re
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -17,7 +18,7 @@ import numpy as np
 from ._validation import as_float
 from .errors import DataFileError, ValidationError
 
-__all__ = ["Dataset", "load_csv", "load_npz", "file_sha256"]
+__all__ = ["Dataset", "load_csv", "load_npz", "save_csv", "file_sha256"]
 
 
 def file_sha256(path: str | os.PathLike) -> str:
@@ -122,11 +123,54 @@ class Dataset:
                                   f"each side of {len(self)}; got {f!r}")
         return k
 
+    def window(self, start: float | None = None, stop: float | None = None) -> tuple[int, int]:
+        """Sample indices ``(k0, k1)`` of the time window ``start <= t < stop`` (time units).
+
+        ``None`` leaves that end open (``k0 = 0`` / ``k1 = N``). The window must hold at least
+        2 samples.
+        """
+        owner = "Dataset.window"
+        lo = None if start is None else as_float(start, "start", owner)
+        hi = None if stop is None else as_float(stop, "stop", owner)
+        if lo is not None and hi is not None and not lo < hi:
+            raise ValidationError(f"start of {owner} must be < stop; got start={lo!r}, "
+                                  f"stop={hi!r}")
+        k0 = 0 if lo is None else int(np.searchsorted(self.t, lo, side="left"))
+        k1 = len(self) if hi is None else int(np.searchsorted(self.t, hi, side="left"))
+        if k1 - k0 < 2:
+            raise ValidationError(
+                f"the window [{lo!r}, {hi!r}) {self.time_unit} of {owner} holds {max(k1 - k0, 0)} "
+                f"samples of the record ({self.t[0]!r} to {self.t[-1]!r} {self.time_unit}); "
+                f"at least 2 are needed")
+        return k0, k1
+
+    def to_csv_text(self) -> str:
+        """The record as CSV text with the units in the header: ``t [s],u [T],y [mm]``.
+
+        Values are written with ``repr`` precision, so :func:`load_csv` reads back bitwise the
+        same record, units included.
+        """
+        head = ",".join(f"{name} [{unit}]" if unit else name for name, unit in
+                        (("t", self.time_unit), ("u", self.input_unit),
+                         ("y", self.output_unit)))
+        rows = (f"{float(a)!r},{float(b)!r},{float(c)!r}" for a, b, c in zip(self.t, self.u,
+                                                                             self.y))
+        return head + "\n" + "\n".join(rows) + "\n"
+
     def split(self, fraction: float) -> tuple["Dataset", "Dataset"]:
         """The leading ``fraction`` and the rest (e.g. fit and validation parts)."""
         k = self.split_index(fraction)
         return (replace(self, t=self.t[:k], u=self.u[:k], y=self.y[:k]),
                 replace(self, t=self.t[k:], u=self.u[k:], y=self.y[k:]))
+
+
+_UNIT = re.compile(r"\[([^\[\]]*)\]\s*$")
+
+
+def _header_unit(name: str) -> str:
+    """The unit of a header cell written as ``name [unit]`` ("" without brackets)."""
+    m = _UNIT.search(name)
+    return m.group(1).strip() if m else ""
 
 
 def _column_index(spec, header: list[str] | None, role: str, source: str) -> int:
@@ -169,6 +213,8 @@ def load_csv(path: str | os.PathLike, t: int | str = 0, u: int | str = 1, y: int
         number.
     delimiter : str, default ","
     time_unit, input_unit, output_unit : str
+        An empty ``input_unit`` / ``output_unit`` is taken from the header cell of its column
+        when that reads ``name [unit]`` (the layout :func:`save_csv` writes).
 
     Raises
     ------
@@ -214,8 +260,20 @@ def load_csv(path: str | os.PathLike, t: int | str = 0, u: int | str = 1, y: int
                 raise DataFileError(f"{source}: row {lineno}: column {c} ({role}) is not a "
                                     f"number: {cell!r}") from None
     _check_record(data["t"], data["u"], data["y"], source, rows)
+    if names is not None:
+        input_unit = input_unit or _header_unit(names[cols["u"]])
+        output_unit = output_unit or _header_unit(names[cols["y"]])
     return Dataset(data["t"], data["u"], data["y"], time_unit, input_unit, output_unit,
                    source, file_sha256(p))
+
+
+def save_csv(data: Dataset, path: str | os.PathLike) -> Path:
+    """Write ``data`` atomically as CSV (:meth:`Dataset.to_csv_text`); returns the path."""
+    from ._atomic import atomic_write
+
+    if not isinstance(data, Dataset):
+        raise TypeError(f"data of save_csv must be a Dataset; got {type(data).__name__}")
+    return atomic_write(path, data.to_csv_text())
 
 
 def load_npz(path: str | os.PathLike, t: str = "t", u: str = "u", y: str = "y", *,

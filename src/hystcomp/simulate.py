@@ -90,8 +90,8 @@ class SimulationResult:
     input_unit: str = ""
     output_unit: str = ""
 
-    def plot(self) -> dict[str, Any]:
-        """Figures ``{"tracking", "loop", "error"}`` (see :mod:`hystcomp.control.plotting`)."""
+    def plot(self) -> Any:
+        """One figure: tracking, input-output loop and error (:func:`plot_simulation`)."""
         from .control.plotting import plot_simulation
 
         return plot_simulation(self)

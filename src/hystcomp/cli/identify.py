@@ -1,22 +1,89 @@
-"""``hystcomp identify``: fit a PI or inverse-PI model to a measured record."""
+"""``hystcomp identify``: fit a model family to a measured record and write the model file."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import click
+
+from ._settings import QUICK_ENV, quick
 
 
 def _column(value: str) -> int | str:
     return int(value) if value.strip().lstrip("-").isdigit() else value
 
 
+def _fit_pi(data, n_operators: int, band: float | None, **options):
+    from ..identification import fit_pi
+
+    return fit_pi(data.u, data.y, n_operators=n_operators, input_unit=data.input_unit,
+                  output_unit=data.output_unit, **options)
+
+
+def _fit_inverse_pi(data, n_operators: int, band: float | None, **options):
+    from ..experiments import identify_inverse
+
+    return identify_inverse(data, n_operators=n_operators,
+                            **({} if band is None else {"band": band}), **options)
+
+
+@dataclass(frozen=True)
+class Family:
+    """A ``--model`` choice: ``fit(data, n_operators, band, **options) -> FitResult``.
+
+    ``role`` is ``"forward"`` (u -> y) or ``"inverse"`` (y -> u); ``compensator`` families
+    (whose model, or its exact inverse, drives a plant) are fitted monotone by default;
+    ``weighted`` families take ``--band``.
+    """
+
+    fit: Callable[..., object]
+    role: str
+    operators: int
+    quick_operators: int
+    compensator: bool
+    weighted: bool
+    help: str
+
+
+#: The model families of ``--model``, one entry each.
+FAMILIES: dict[str, Family] = {
+    "pi": Family(_fit_pi, "forward", 20, 20, True, False,
+                 "forward PI model, play form (u -> y), compensated by its exact inverse"),
+    "inverse-pi": Family(_fit_inverse_pi, "inverse", 2000, 200, True, True,
+                         "the paper's direct inverse, stop form (y -> u), weighted like "
+                         "hystcomp.experiments.identify_inverse"),
+}
+
+
+def _window(ds, start, stop, train_fraction) -> tuple[int, int]:
+    if train_fraction != 1.0 and stop is not None:
+        raise click.UsageError("give --stop or --train-fraction, not both")
+    k0, k1 = ds.window(start, stop)
+    if train_fraction != 1.0:
+        k1 = k0 + max(2, int(round(train_fraction * (k1 - k0))))
+        if len(ds) - k1 < 2:
+            raise click.BadParameter(f"leaves {len(ds) - k1} validation samples; at least 2 "
+                                     f"are needed", param_hint="--train-fraction")
+    return k0, k1
+
+
+def _metric_line(name: str, m: dict, unit: str) -> str:
+    return (f"{name:>10}: RMSE {m['rmse']:.4g} {unit}  NRMSE {m['nrmse_percent']:.3f} % of "
+            f"range  max|e| {m['max_abs_error']:.4g} {unit}")
+
+
 @click.command()
 @click.argument("data", type=click.Path(dir_okay=False))
-@click.option("--model", "kind", type=click.Choice(["pi", "inverse-pi"]), default="pi",
-              show_default=True, help="Forward PI (play form) or direct inverse PI (stop form).")
+@click.option("--model", "kind", type=click.Choice(list(FAMILIES)), default="pi",
+              show_default=True,
+              help="; ".join(f"{k}: {f.help}" for k, f in FAMILIES.items()) + ".")
 @click.option("--operators", default=None, type=click.IntRange(1, 100_000),
-              help="Number of operators [default: 20 for pi, 2000 for inverse-pi].")
+              help="Number of operators [default: " + ", ".join(
+                  f"{f.operators} for {k}" for k, f in FAMILIES.items())
+              + f"; with {QUICK_ENV}=1: " + ", ".join(
+                  f"{f.quick_operators}" for f in FAMILIES.values()) + "].")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="Model JSON to write; a PNG of the fit is written beside it.")
 @click.option("--columns", default=None, help="t,u,y columns as 'T,U,Y' (indices or names).")
@@ -25,67 +92,97 @@ def _column(value: str) -> int | str:
 @click.option("--y-col", default="2", show_default=True, help="Output column (index or name).")
 @click.option("--header/--no-header", default=None, help="First CSV row is a header "
               "[default: detect].")
+@click.option("--delimiter", default=",", show_default=True, help="CSV field delimiter.")
+@click.option("--start", default=None, type=float,
+              help="Fit window start [s] (operators still run from the first sample).")
+@click.option("--stop", default=None, type=float,
+              help="Fit window end [s]; the samples after it validate the model.")
 @click.option("--train-fraction", default=1.0, show_default=True,
               type=click.FloatRange(0.0, 1.0, min_open=True),
-              help="Fit on this leading fraction of the record, validate on the rest.")
-@click.option("--monotone", is_flag=True, help="Constrain the weights to >= 0 (invertible).")
+              help="Fit on this leading fraction of the window, validate on the rest of the "
+                   "record (instead of --stop).")
+@click.option("--monotone/--no-monotone", default=None,
+              help="Constrain the weights to >= 0 (a monotone, invertible model) [default: on "
+                   "for compensator families with --method batch].")
+@click.option("--band", default=None, type=click.FloatRange(0.0, 0.5),
+              help="inverse-pi: outer fraction of the output range weighted 1e-4 (dead zone "
+                   "and saturation) [default: 0.02].")
 @click.option("--method", type=click.Choice(["batch", "recursive"]), default="batch",
               show_default=True, help="Closed-form batch solution or the RWLS recursion.")
-@click.option("--forgetting-factor", default=1.0, show_default=True, type=float)
-@click.option("--input-unit", default="", help="Unit of u (metadata).")
-@click.option("--output-unit", default="", help="Unit of y (metadata).")
-def identify(data, kind, operators, output, columns, t_col, u_col, y_col, header,
-             train_fraction, monotone, method, forgetting_factor, input_unit,
-             output_unit) -> None:
+@click.option("--solver", type=click.Choice(["qr", "seminormal"]), default="seminormal",
+              show_default=True, help="Batch solver: corrected semi-normal equations (as in hystcomp reproduce), "
+                                      "or Householder QR (about 2x slower at 2000 operators).")
+@click.option("--forgetting-factor", default=1.0, show_default=True,
+              type=click.FloatRange(0.0, 1.0, min_open=True))
+@click.option("--input-unit", default="", help="Unit of u [default: from the CSV header "
+              "'u [unit]'].")
+@click.option("--output-unit", default="", help="Unit of y [default: from the CSV header "
+              "'y [unit]'].")
+def identify(data, kind, operators, output, columns, t_col, u_col, y_col, header, delimiter,
+             start, stop, train_fraction, monotone, band, method, solver, forgetting_factor,
+             input_unit, output_unit) -> None:
     """Fit a model to the record DATA (.csv or .npz) and write it as JSON plus a PNG."""
+    from .._atomic import atomic_write_with
     from ..datasets import load_csv, load_npz
     from ..errors import ConfigError
-    from ..identification import fit_inverse_pi, fit_pi
     from ..metrics import fit_metrics
     from ..model_io import save_model
     from ..plotting import plot_fit
+    from ._progress import working
 
+    family = FAMILIES[kind]
+    if band is not None and not family.weighted:
+        raise click.BadParameter(f"applies to weighted families only, not {kind!r}",
+                                 param_hint="--band")
     if columns is not None:
         parts = [c.strip() for c in columns.split(",")]
         if len(parts) != 3:
             raise ConfigError(f"--columns must be 'T,U,Y'; got {columns!r}")
         t_col, u_col, y_col = parts
+    if len(delimiter) != 1:
+        raise click.BadParameter(f"must be one character; got {delimiter!r}",
+                                 param_hint="--delimiter")
     cols = dict(t=_column(t_col), u=_column(u_col), y=_column(y_col))
     units = dict(input_unit=input_unit, output_unit=output_unit)
     if str(data).lower().endswith(".npz"):
         ds = load_npz(data, **{k: str(v) for k, v in cols.items()}, **units)
     else:
-        ds = load_csv(data, **cols, header=header, **units)
+        ds = load_csv(data, **cols, header=header, delimiter=delimiter, **units)
+    k0, k1 = _window(ds, start, stop, train_fraction)
+    n_ops = operators if operators is not None else (
+        family.quick_operators if quick() else family.operators)
+    if monotone is None:
+        monotone = family.compensator and method == "batch"
     n_total = len(ds)
-    stop = n_total if train_fraction == 1.0 else ds.split_index(train_fraction)
-    n_ops = operators if operators is not None else (20 if kind == "pi" else 2000)
-    fit = fit_pi if kind == "pi" else fit_inverse_pi
     click.echo(f"{ds.source}: {n_total} samples; fitting {kind} with {n_ops} operators on "
-               f"samples [0, {stop})")
-    res = fit(ds.u, ds.y, n_operators=n_ops, stop=stop, monotone=monotone, method=method,
-              forgetting_factor=forgetting_factor, **units)
-    x, target = (ds.u, ds.y) if kind == "pi" else (ds.y, ds.u)
+               f"t in [{ds.t[k0]:.6g}, {ds.t[k1 - 1]:.6g}] {ds.time_unit} (samples [{k0}, "
+               f"{k1})){', monotone' if monotone else ''}")
+    with working(f"fitting {kind} ({n_ops} operators, {k1 - k0} samples)"):
+        res = family.fit(ds, n_ops, band, start=k0, stop=k1, monotone=monotone, method=method,
+                         solver=solver, forgetting_factor=forgetting_factor)
+    forward = family.role == "forward"
+    x, target = (ds.u, ds.y) if forward else (ds.y, ds.u)
+    x_unit, unit = ((ds.input_unit, ds.output_unit) if forward
+                    else (ds.output_unit, ds.input_unit))
     pred = res.model(x)
-    unit = output_unit if kind == "pi" else input_unit
     lines = [("fit", res.metrics)]
-    if stop < n_total:
-        lines.append(("validation", fit_metrics(target, pred, start=stop)))
+    if k1 < n_total:
+        lines.append(("validation", fit_metrics(target, pred, start=k1)))
     for name, m in lines:
-        click.echo(f"{name:>10}: RMSE {m['rmse']:.4g} {unit}  NRMSE {m['nrmse_percent']:.3f} %"
-                   f"  max|e| {m['max_abs_error']:.4g} {unit}")
+        click.echo(_metric_line(name, m, unit or "(no unit)"))
+    y_fit = ds.y[k0:k1]
     provenance = {"data_file": str(Path(ds.source).resolve()), "data_sha256": ds.sha256,
-                  "columns": {k: v for k, v in cols.items()}, "fit_settings": res.settings,
-                  "fit_metrics": res.metrics,
+                  "columns": dict(cols), "role": family.role,
+                  "window_s": [float(ds.t[k0]), float(ds.t[k1 - 1])],
+                  "output_range": [float(y_fit.min()), float(y_fit.max())],
+                  "fit_settings": res.settings, "fit_metrics": res.metrics,
                   "validation_metrics": lines[1][1] if len(lines) > 1 else None}
     out = save_model(res.model, output, provenance)
-    names = ("u", "y") if kind == "pi" else ("y", "u")
-    fig = plot_fit(ds.t, x, target, pred, split=stop if stop < n_total else None,
-                   time_unit=ds.time_unit,
-                   x_label=f"{names[0]} [{input_unit if kind == 'pi' else output_unit}]",
-                   target_label=f"{names[1]} [{unit}]",
+    names = ("u", "y") if forward else ("y", "u")
+    fig = plot_fit(ds.t, x, target, pred, split=k1 if k1 < n_total else None,
+                   time_unit=ds.time_unit, x_label=f"{names[0]} [{x_unit or 'no unit'}]",
+                   target_label=f"{names[1]} [{unit or 'no unit'}]",
                    title=f"{kind} fit, {n_ops} operators: {Path(ds.source).name}")
     png = out.with_suffix(".png")
-    from .._atomic import atomic_write_with
-
     atomic_write_with(png, lambda fh: fig.savefig(fh, format="png", dpi=110))
     click.echo(f"wrote {out} and {png}")

@@ -8,7 +8,8 @@ from pathlib import Path
 import click
 import numpy as np
 
-_PLANTS = ("msma", "pi")
+from ._loop import PLANTS, default_reference, load_loop
+
 _CONTROLLERS = ("open-loop", "hybrid")
 
 
@@ -32,26 +33,37 @@ def _read_two_columns(path: Path, what: str) -> tuple[np.ndarray, np.ndarray]:
     return data[:, 0].copy(), data[:, 1].copy()
 
 
-def _reference(spec: str, amplitude: float, minimum: float, frequency: float, duration: float,
-               sample_time: float | None) -> tuple[np.ndarray, np.ndarray, float]:
-    """``(t, yd, Ts)``: the one-sided sine on ``[minimum, minimum + amplitude]`` or a CSV."""
+def _reference_file(spec: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(t, yd)`` of a reference CSV file, or None for the default 'sine'."""
     if spec == "sine":
-        from ..signals import one_sided_sinusoid
-
-        ts = 1e-4 if sample_time is None else sample_time
-        half = 0.5 * amplitude
-        t, yd = one_sided_sinusoid(half, frequency, ts, duration, offset=minimum + half)
-        return t, yd, ts
+        return None
     path = Path(spec)
     if not path.is_file():
         raise click.BadParameter(f"must be 'sine' or an existing CSV file; got {spec!r}",
                                  param_hint="--reference")
-    t, yd = _read_two_columns(path, "reference")
-    return t, yd, float(t[1] - t[0]) if sample_time is None else sample_time
+    return _read_two_columns(path, "reference")
 
 
-def _disturbance(spec: str | None, t: np.ndarray, ts: float, seed: int) -> np.ndarray | None:
-    """An amplitude gives the paper's random interference (:func:`random_interference`)."""
+def _sample_time(reference: tuple | None, sample_time: float | None, gains: dict | None) -> float:
+    """The loop's sample time: --sample-time, else the gains file's, else a reference CSV's
+    time step, else 1e-4 s; a gains file tuned at another sample time is refused."""
+    from ..errors import ConfigError
+
+    ts = sample_time
+    if ts is None and gains is not None:
+        ts = gains["sample_time"]
+    if ts is None and reference is not None:
+        ts = float(reference[0][1] - reference[0][0])
+    ts = 1e-4 if ts is None else ts
+    if gains is not None and not np.isclose(gains["sample_time"], ts, rtol=1e-12, atol=0):
+        raise ConfigError(f"--gains: tuned at sample time {gains['sample_time']!r} s, but the "
+                          f"loop runs at {ts!r} s")
+    return ts
+
+
+def _disturbance_spec(spec: str | None) -> float | Path | None:
+    """An amplitude (the paper's random interference) or an existing CSV file, checked before
+    any work starts."""
     if spec is None:
         return None
     try:
@@ -61,47 +73,27 @@ def _disturbance(spec: str | None, t: np.ndarray, ts: float, seed: int) -> np.nd
         if not path.is_file():
             raise click.BadParameter(f"must be an amplitude or an existing CSV file; got "
                                      f"{spec!r}", param_hint="--disturbance") from None
-        _, d = _read_two_columns(path, "disturbance")
+        return path
+    if not (np.isfinite(amplitude) and amplitude >= 0):
+        raise click.BadParameter(f"amplitude must be finite and >= 0; got {spec!r}",
+                                 param_hint="--disturbance")
+    return amplitude
+
+
+def _disturbance(spec: float | Path | None, t: np.ndarray, ts: float,
+                 seed: int) -> np.ndarray | None:
+    """The output disturbance over the reference's samples (see :func:`_disturbance_spec`)."""
+    if spec is None:
+        return None
+    if isinstance(spec, Path):
+        _, d = _read_two_columns(spec, "disturbance")
         if d.size != t.size:
             raise click.BadParameter(f"file has {d.size} rows but the reference has {t.size}",
                                      param_hint="--disturbance")
         return d
-    if not (np.isfinite(amplitude) and amplitude >= 0):
-        raise click.BadParameter(f"amplitude must be finite and >= 0; got {spec!r}",
-                                 param_hint="--disturbance")
     from ..signals import random_interference
 
-    return random_interference(amplitude, ts, t.size * ts, seed=seed).values
-
-
-def _plant_and_inverse(name: str, model, sample_time: float, seed: int):
-    """The plant and the inverse model (desired output -> input) for the feedforward.
-
-    ``msma``: ``MSMAActuator(sample_time=Ts)``; a ``StopPIModel`` in the file is an inverse
-    identified from data (``hystcomp identify --model inverse-pi``) and is used as it is; a
-    forward ``PIModel`` (``--model pi``) is inverted analytically. ``pi``: the file must hold a
-    forward ``PIModel``; it *is* the plant and its analytical inverse the feedforward. Model
-    units, when recorded, must match the plant: the inverse maps its output unit to its input
-    unit.
-    """
-    from ..errors import ConfigError
-    from ..models import PIModel
-    from ..plants import MSMAActuator, PIPlant
-
-    if name == "pi":
-        if not isinstance(model, PIModel):
-            raise ConfigError(f"--plant pi needs a forward PIModel file (hystcomp identify "
-                              f"--model pi); got a {type(model).__name__}")
-        plant = PIPlant(model, seed=seed)
-    else:
-        plant = MSMAActuator(sample_time=sample_time, seed=seed)
-    inverse = model.inverse() if isinstance(model, PIModel) else model
-    wanted = (plant.output_unit, plant.input_unit)
-    got = (inverse.input_unit, inverse.output_unit)
-    if any(g and g != w for g, w in zip(got, wanted)):
-        raise ConfigError(f"--model: the inverse must map {wanted[0]} to {wanted[1]} for plant "
-                          f"{name!r}; the model file gives {got[0] or '?'} to {got[1] or '?'}")
-    return plant, inverse
+    return random_interference(spec, ts, t.size * ts, seed=seed).values
 
 
 def _save_png(fig, path: Path) -> None:
@@ -113,62 +105,88 @@ def _save_png(fig, path: Path) -> None:
 
 
 @click.command()
-@click.option("--plant", "plant_name", type=click.Choice(_PLANTS), default="msma",
-              show_default=True, help="Plant to control.")
+@click.option("--plant", "plant_name", type=click.Choice(list(PLANTS)), default="msma",
+              show_default=True,
+              help="; ".join(f"{k}: {e.help}" for k, e in PLANTS.items()) + ".")
 @click.option("--controller", "controller_name", type=click.Choice(_CONTROLLERS),
               default="hybrid", show_default=True,
               help="open-loop: u = PI^-1[yd]; hybrid: u = sat(PI^-1[yd] + PID).")
 @click.option("--model", "model_path", required=True,
               type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              help="Model JSON (hystcomp identify / save_model): an inverse PI model "
-                   "(stop form) is used as the feedforward; a forward PI model is inverted "
-                   "analytically (and is the plant itself with --plant pi).")
+              help="Model JSON (hystcomp identify / save_model): an identified inverse is "
+                   "the feedforward as it is; a forward model is inverted exactly from the "
+                   "plant's rest state (and is the plant itself with --plant pi).")
 @click.option("--reference", "reference_spec", default="sine", show_default=True,
               help="'sine' (one-sided, see --amplitude etc.) or a CSV file with columns t, yd.")
-@click.option("--amplitude", default=0.9, show_default=True, type=click.FloatRange(min=0),
-              help="Peak-to-peak amplitude of the 'sine' reference (output unit).")
-@click.option("--minimum", default=0.05, show_default=True, type=float,
-              help="Lowest value of the 'sine' reference, where it starts (output unit).")
+@click.option("--amplitude", default=None, type=click.FloatRange(min=0, min_open=True),
+              help="Peak-to-peak amplitude of the 'sine' reference (output unit) [default: "
+                   "90 % of the way from --minimum to the top of the model's output range].")
+@click.option("--minimum", default=None, type=float,
+              help="Lowest value of the 'sine' reference, where it starts (output unit) "
+                   "[default: the plant's rest output].")
 @click.option("--frequency", default=1.0, show_default=True,
               type=click.FloatRange(min=0, min_open=True), help="'sine' frequency [Hz].")
 @click.option("--duration", default=1.0, show_default=True,
               type=click.FloatRange(min=0, min_open=True), help="'sine' duration [s].")
 @click.option("--sample-time", default=None, type=click.FloatRange(min=0, min_open=True),
-              help="Sample time [s] of the loop (plant, PID, 'sine') [default: 1e-4, or the "
-                   "time step of a reference CSV].")
+              help="Sample time [s] of the loop (plant, PID, 'sine') [default: the gains "
+                   "file's, else the time step of a reference CSV, else 1e-4].")
 @click.option("--disturbance", "disturbance_spec", default=None,
               help="Output interference: an amplitude A (the paper's bounded random "
                    "interference, |d| <= A, 10 ms knots) or a CSV file with columns t, d.")
 @click.option("--seed", default=0, show_default=True, type=int,
               help="Seed of the interference; seed + 1 seeds the sensor noise.")
-@click.option("--kp", default=0.3, show_default=True, type=float, help="PID Kp [input/output].")
-@click.option("--ki", default=200.0, show_default=True, type=float, help="PID Ki [1/s].")
-@click.option("--kd", default=0.0, show_default=True, type=float, help="PID Kd [s].")
+@click.option("--gains", "gains_path", default=None,
+              type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Gains file of hystcomp tune (PID gains, form, anti-windup, sample time); "
+                   "replaces --kp/--ki/--kd.")
+@click.option("--kp", default=0.3, show_default=True, type=float,
+              help="PID Kp [input unit / output unit].")
+@click.option("--ki", default=200.0, show_default=True, type=float,
+              help="PID Ki [input unit / (output unit s)].")
+@click.option("--kd", default=0.0, show_default=True, type=float,
+              help="PID Kd [input unit s / output unit].")
 @click.option("--skip", default=0, show_default=True, type=click.IntRange(min=0),
               help="Samples skipped at the start of the metrics window.")
 @click.option("--out", "out_dir", required=True,
               type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
 def simulate(plant_name, controller_name, model_path, reference_spec, amplitude, minimum,
-             frequency, duration, sample_time, disturbance_spec, seed, kp, ki, kd, skip,
-             out_dir) -> None:
-    """Simulate open-loop or hybrid control; print the metrics, write 3 PNGs and signals.csv."""
+             frequency, duration, sample_time, disturbance_spec, seed, gains_path, kp, ki, kd,
+             skip, out_dir) -> None:
+    """Simulate open-loop or hybrid control; print the metrics, write simulation.png and
+    signals.csv."""
     from .._atomic import atomic_write
-    from ..control import PID, HybridController, InverseFeedforward
+    from ..gains_io import load_gains
     from ..simulate import simulate as run
 
-    from ..model_io import load_model
-
-    t, yd, ts = _reference(reference_spec, amplitude, minimum, frequency, duration, sample_time)
-    d = _disturbance(disturbance_spec, t, ts, seed)
-    plant, inverse = _plant_and_inverse(plant_name, load_model(model_path), ts, seed + 1)
+    reference = _reference_file(reference_spec)
+    disturbance = _disturbance_spec(disturbance_spec)
+    gains = None if gains_path is None else load_gains(gains_path)
+    if gains is not None and controller_name != "hybrid":
+        raise click.UsageError("--gains needs --controller hybrid")
+    ts = _sample_time(reference, sample_time, gains)
+    loop = load_loop(model_path, plant_name, ts, seed + 1)
+    if reference is None:
+        ref = default_reference(loop, amplitude, minimum, frequency, duration, ts)
+        reference = (ref.t, ref.values)
+    t, yd = reference
+    d = _disturbance(disturbance, t, ts, seed)
     if controller_name == "open-loop":
-        controller = InverseFeedforward(inverse)
+        controller = loop.feedforward
+        label = "open-loop"
+    elif gains is not None:
+        loop.check_gains_units(gains, gains_path)
+        controller = loop.hybrid(gains["kp"], gains["ki"], gains["kd"], ts, form=gains["form"],
+                                 anti_windup=gains["anti_windup"],
+                                 tracking_time=gains["tracking_time"])
+        label = f"hybrid (gains of {gains_path})"
     else:
-        lo, hi = plant.input_range
-        controller = HybridController(inverse, PID(kp, ki, kd, ts), u_min=lo, u_max=hi)
-    result = run(plant, controller, yd, d, sample_time=ts, start=skip)
+        controller = loop.hybrid(kp, ki, kd, ts)
+        label = "hybrid"
+    result = run(loop.plant, controller, yd, d, sample_time=ts, start=skip)
     unit = result.output_unit
-    click.echo(f"{controller_name} control of {plant_name}, {t.size} samples"
+    click.echo(f"{label} control of {plant_name} with the {loop.role} model {model_path}, "
+               f"{t.size} samples, reference {yd.min():.4g} to {yd.max():.4g} {unit}"
                + (" (DIVERGED)" if result.diverged else ""))
     for name, value in result.metrics.items():
         if name.endswith("percent"):
@@ -176,9 +194,8 @@ def simulate(plant_name, controller_name, model_path, reference_spec, amplitude,
         elif unit:
             suffix = f" {unit}^2" if name == "mse" else f" {unit}"
         else:
-            suffix = ""
+            suffix = " (no unit)"
         click.echo(f"  {name:20s} {value:.6g}{suffix}")
     atomic_write(out_dir / "signals.csv", result.to_csv_text())
-    for name, fig in result.plot().items():
-        _save_png(fig, out_dir / f"{name}.png")
-    click.echo(f"wrote signals.csv, tracking.png, loop.png, error.png to {out_dir}")
+    _save_png(result.plot(), out_dir / "simulation.png")
+    click.echo(f"wrote signals.csv and simulation.png to {out_dir}")

@@ -1,0 +1,175 @@
+"""The control loop the ``simulate`` and ``tune`` commands build from a model file.
+
+Both commands read a model file through :func:`load_loop`, so they accept and refuse the same
+files: the model's role (forward ``u -> y`` or inverse ``y -> u``) comes from the file's
+provenance (``"role"``, written by ``identify``, ``reproduce`` and ``tune``) or, without it,
+from its type (a ``StopPIModel`` is an identified inverse, a ``PIModel`` a forward model); its
+units must match the plant in that role. A forward model is compensated exactly:
+:meth:`InverseFeedforward.from_model` starts the analytical inverse from the inverse state
+that matches the plant at rest. An identified inverse is used as it is.
+
+The default reference (:func:`default_reference`) is a one-sided sine that starts at the
+plant's rest output (so the loop starts without error, as in ``hystcomp reproduce``) and rises
+to 90 % of the way to the top of the model's output range (``"output_range"`` in the
+provenance: the output range of the data the model was fitted on).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigError
+
+#: Fraction of the way from the rest output to the top of the model's output range that the
+#: default reference reaches (the reproduction's 0 -> 0.9 mm on the 1 mm MSMA stroke).
+REFERENCE_REACH = 0.9
+
+
+def _msma(sample_time: float, seed: int | None, model, noisy: bool):
+    from ..plants import MSMAActuator
+
+    kwargs = {} if noisy else {"noise_rms": 0.0}
+    return MSMAActuator(sample_time=sample_time, seed=seed, **kwargs)
+
+
+def _pi(sample_time: float, seed: int | None, model, noisy: bool):
+    from ..models import PIModel
+    from ..plants import PIPlant
+
+    if not isinstance(model, PIModel):
+        raise ConfigError(f"--plant pi needs a forward PIModel file (hystcomp identify --model "
+                          f"pi); got a {type(model).__name__}")
+    return PIPlant(model, seed=seed)
+
+
+@dataclass(frozen=True)
+class PlantEntry:
+    """How a ``--plant`` name builds its plant: ``build(Ts, seed, model, noisy)``; whether the
+    model file is the plant itself (then it must be a forward model)."""
+
+    build: Callable[..., Any]
+    model_is_plant: bool
+    help: str
+
+
+#: The ``--plant`` choices of the control commands, one entry per plant.
+PLANTS: dict[str, PlantEntry] = {
+    "msma": PlantEntry(_msma, False, "the default MSMA actuator, B [T] -> displacement [mm]"),
+    "pi": PlantEntry(_pi, True, "the forward PI model of --model itself (noise-free)"),
+}
+
+
+@dataclass(frozen=True)
+class Loop:
+    """A plant and the compensator read from a model file (see the module docstring)."""
+
+    plant: Any
+    model: Any
+    role: str
+    feedforward: Any
+    rest_output: float
+    output_range: tuple[float, float] | None
+    model_path: Path
+
+    @property
+    def input_range(self) -> tuple[float, float]:
+        return tuple(float(v) for v in getattr(self.plant, "input_range", (-np.inf, np.inf)))
+
+    def hybrid(self, kp: float, ki: float, kd: float, sample_time: float, **pid_options):
+        """u = sat(PI^-1[yd] + PID) saturated at the plant's input range."""
+        from ..control import PID, HybridController
+
+        lo, hi = self.input_range
+        return HybridController(self.feedforward, PID(kp, ki, kd, sample_time, **pid_options),
+                                u_min=lo, u_max=hi)
+
+    def check_gains_units(self, gains: dict, path: Path) -> None:
+        """Refuse a gains file tuned for other units than the plant's."""
+        wanted = (self.plant.input_unit, self.plant.output_unit)
+        got = (gains["input_unit"], gains["output_unit"])
+        if any(g and w and g != w for g, w in zip(got, wanted)):
+            raise ConfigError(f"--gains {path}: gains for {got[0]} per {got[1]}, but the plant "
+                              f"maps {wanted[0]} to {wanted[1]}")
+
+
+def _role(model, provenance: dict) -> str:
+    from ..models import StopPIModel
+
+    role = provenance.get("role")
+    if role in ("forward", "inverse"):
+        return role
+    return "inverse" if isinstance(model, StopPIModel) else "forward"
+
+
+def _output_range(provenance: dict) -> tuple[float, float] | None:
+    rng = provenance.get("output_range")
+    if (isinstance(rng, list) and len(rng) == 2
+            and all(isinstance(v, (int, float)) and np.isfinite(v) for v in rng)
+            and rng[0] < rng[1]):
+        return float(rng[0]), float(rng[1])
+    return None
+
+
+def load_loop(model_path: Path, plant_name: str, sample_time: float, seed: int | None) -> Loop:
+    """Plant ``plant_name`` and the compensator of the model file (module docstring).
+
+    Raises
+    ------
+    ConfigError
+        The model's units do not match the plant in its role, or ``--plant pi`` gets an
+        inverse model. :class:`~hystcomp.errors.InversionError` when a forward model is not
+        invertible (e.g. p0 <= 0).
+    """
+    from ..control import InverseFeedforward
+    from ..model_io import load_model, read_provenance
+
+    model = load_model(model_path)
+    provenance = read_provenance(model_path)
+    role = _role(model, provenance)
+    entry = PLANTS[plant_name]
+    if entry.model_is_plant and role != "forward":
+        raise ConfigError(f"--plant {plant_name} runs the forward model of --model; "
+                          f"{model_path} holds an inverse model")
+    plant = entry.build(sample_time, seed, model, True)
+    wanted = (plant.input_unit, plant.output_unit)
+    if role == "inverse":
+        wanted = wanted[::-1]
+    got = (model.input_unit, model.output_unit)
+    if any(g and g != w for g, w in zip(got, wanted)):
+        raise ConfigError(f"--model {model_path}: a {role} model for plant {plant_name!r} must "
+                          f"map {wanted[0]} to {wanted[1]}; the file maps {got[0] or '?'} to "
+                          f"{got[1] or '?'}")
+    feedforward = (InverseFeedforward.from_model(model) if role == "forward"
+                   else InverseFeedforward(model))
+    quiet = entry.build(sample_time, None, model, False)
+    lo, hi = getattr(quiet, "input_range", (-np.inf, np.inf))
+    rest = float(quiet.simulate(np.array([min(max(0.0, lo), hi)]))[0])
+    return Loop(plant, model, role, feedforward, rest, _output_range(provenance), model_path)
+
+
+def default_reference(loop: Loop, amplitude: float | None, minimum: float | None,
+                      frequency: float, duration: float, sample_time: float):
+    """The one-sided sine ``r(t) = m + A (1 - cos 2 pi f t) / 2`` of ``simulate`` and ``tune``.
+
+    ``m`` defaults to the plant's rest output and the peak-to-peak ``A`` to
+    :data:`REFERENCE_REACH` of the way from ``m`` to the top of the model's output range.
+    """
+    from ..signals import one_sided_sinusoid
+
+    m = loop.rest_output if minimum is None else float(minimum)
+    if amplitude is None:
+        if loop.output_range is None:
+            raise ConfigError(f"--model {loop.model_path} records no output range (hystcomp "
+                              f"identify writes it); give the reference's --amplitude")
+        amplitude = REFERENCE_REACH * (loop.output_range[1] - m)
+        if not amplitude > 0:
+            raise ConfigError(f"the reference start {m:g} {loop.plant.output_unit} is at or "
+                              f"above the model's output range {loop.output_range}; give "
+                              f"--amplitude")
+    half = 0.5 * float(amplitude)
+    return one_sided_sinusoid(half, frequency, sample_time, duration, offset=m + half)
