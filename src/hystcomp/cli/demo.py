@@ -6,7 +6,7 @@ import click
 import numpy as np
 
 
-@click.command()
+@click.command(short_help="PI model, its exact inverse and the compensation error.")
 @click.option("--operators", default=50, show_default=True, type=click.IntRange(1, 100_000),
               help="Number of play operators of the demo model.")
 def demo(operators: int) -> None:

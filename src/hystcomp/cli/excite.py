@@ -12,7 +12,7 @@ from ._loop import PLANTS
 _EXCITABLE = tuple(name for name, entry in PLANTS.items() if not entry.model_is_plant)
 
 
-@click.command()
+@click.command(short_help="Record an identification experiment on a built-in plant.")
 @click.option("--plant", "plant_name", type=click.Choice(_EXCITABLE), default="msma",
               show_default=True, help="Built-in plant to excite.")
 @click.option("--out", "out_path", required=True,

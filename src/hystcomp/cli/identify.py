@@ -74,7 +74,7 @@ def _metric_line(name: str, m: dict, unit: str) -> str:
             f"range  max|e| {m['max_abs_error']:.4g} {unit}")
 
 
-@click.command()
+@click.command(short_help="Fit a model to a measured record; write the model file.")
 @click.argument("data", type=click.Path(dir_okay=False))
 @click.option("--model", "kind", type=click.Choice(list(FAMILIES)), default="pi",
               show_default=True,

@@ -7,27 +7,34 @@ from pathlib import Path
 
 import click
 
+from ._settings import QUICK_ENV
+from ._settings import quick as quick_env
 
-@click.command()
+
+@click.command(short_help="The paper's whole study on the MSMA actuator.")
 @click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path),
               default=None, help="TOML file overriding any key of the shipped default config.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("results"),
               show_default=True, help="Output folder (replaced as a whole on success).")
-@click.option("--quick", is_flag=True, help="A reduced run (fewer operators and iterations).")
+@click.option("--quick", is_flag=True, help="A reduced run (fewer operators and iterations); "
+              f"also selected by {QUICK_ENV}=1.")
 def reproduce(config_path: Path | None, out: Path, quick: bool) -> None:
-    """Reproduce Zhou et al. (2016) on the default MSMA actuator: figures 3, 7-18, the PSO
-    convergence plot, results.json and report.md (this run beside the paper's table)."""
+    """Reproduce the paper (Zhou et al. 2016) on the MSMA actuator: figures, results, report.
+
+    Writes figures 3, 7-18 and the PSO convergence plot, results.json, report.md (this run
+    beside the paper's table) and the identified inverse (inverse.json).
+    """
     from tqdm import tqdm
 
     from ..reproduce import load_config, run_study, write_outputs
 
-    overrides = {"quick": True} if quick else {}
+    overrides = {"quick": True} if quick or quick_env() else {}
     cfg = load_config(config_path, **overrides)  # refused before any work starts
     t0 = time.perf_counter()
-    with tqdm(total=6, desc="reproduce", unit="stage", leave=False,
-              bar_format="{desc}: {n}/{total} {bar} {elapsed} {postfix}") as bar:
+    with tqdm(total=6, desc="starting", unit="stage", leave=False,
+              bar_format="reproduce: {n}/{total} {bar} {elapsed} {desc}") as bar:
         def progress(stage: str) -> None:
-            bar.set_postfix_str(stage)
+            bar.set_description_str(stage)
             bar.update(1)
 
         study = run_study(cfg, progress)
@@ -38,5 +45,5 @@ def reproduce(config_path: Path | None, out: Path, quick: bool) -> None:
         m = r.metrics
         click.echo(f"{name:24s} {m['error_rate_percent']:10.2f}% {m['mse']:12.4g} "
                    f"{m['max_abs_error']:12.4g}")
-    click.echo(f"wrote {out}/ (report.md, results.json, {2 * 14} figures) in "
+    click.echo(f"wrote {out}/ (report.md, results.json, inverse.json, {2 * 14} figures) in "
                f"{time.perf_counter() - t0:.1f} s")

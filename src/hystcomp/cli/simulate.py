@@ -104,7 +104,7 @@ def _save_png(fig, path: Path) -> None:
     atomic_write(path, buf.getvalue())
 
 
-@click.command()
+@click.command(short_help="Open-loop or hybrid control of a plant with a model file.")
 @click.option("--plant", "plant_name", type=click.Choice(list(PLANTS)), default="msma",
               show_default=True,
               help="; ".join(f"{k}: {e.help}" for k, e in PLANTS.items()) + ".")

@@ -99,5 +99,6 @@ def all_figures(study) -> dict[str, object]:
             plot_error, s["hybrid_disturbed"], "Hybrid under interference: error"),
         "pso_convergence": plot_convergence(
             [study.tuning["crossover_pso"], study.tuning["pso"]],
-            labels=["PSO with crossover and heredity", "classical PSO"]),
+            labels=["PSO with crossover and heredity", "classical PSO"],
+            cost_label="tracking MSE [mm²]"),
     }

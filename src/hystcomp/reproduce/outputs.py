@@ -136,8 +136,20 @@ def report_markdown(study: Study, res: dict, figures: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def model_provenance(study: Study) -> dict[str, Any]:
+    """Provenance of the identified inverse saved as ``inverse.json``: what ``simulate`` and
+    ``tune`` read (role, output range of the data) and how it was fitted."""
+    return {"experiment": study.data.source, "role": "inverse",
+            "output_range": [float(study.data.y.min()), float(study.data.y.max())],
+            "fit_settings": study.fit.settings, "fit_metrics": study.fit.metrics,
+            "seeds": study.seeds}
+
+
 def write_outputs(study: Study, out: str | Path, progress=None) -> Path:
-    """Write everything into ``out`` as one atomic folder replacement."""
+    """Write everything into ``out`` as one atomic folder replacement, the identified inverse
+    included (``inverse.json``, readable by ``hystcomp simulate/tune --model``)."""
+    from ..model_io import save_model
+
     say = progress or (lambda stage: None)
     say("writing figures and report")
     res = results_dict(study)
@@ -151,4 +163,5 @@ def write_outputs(study: Study, out: str | Path, progress=None) -> Path:
         (tmp / "results.json").write_text(json.dumps(res, indent=2) + "\n", encoding="utf-8")
         (tmp / "report.md").write_text(report_markdown(study, res, list(figures)),
                                        encoding="utf-8")
+        save_model(study.fit.model, tmp / "inverse.json", model_provenance(study))
     return Path(out)

@@ -17,7 +17,7 @@ __all__ = ["plot_convergence"]
 
 
 def plot_convergence(results: TuningResult | Sequence[TuningResult], ax: Any = None,
-                     labels: Sequence[str] | None = None) -> Figure:
+                     labels: Sequence[str] | None = None, cost_label: str = "cost") -> Figure:
     """Best cost (solid) and mean finite cost (dashed) of the swarm against the iteration.
 
     Parameters
@@ -28,6 +28,8 @@ def plot_convergence(results: TuningResult | Sequence[TuningResult], ax: Any = N
         Axes to draw into; a new figure is created when omitted.
     labels : sequence of str, optional
         One legend label per result; the method names by default.
+    cost_label : str, default "cost"
+        Label of the cost axis, with its unit (e.g. ``"tracking MSE [mm²]"``).
 
     Returns
     -------
@@ -58,7 +60,7 @@ def plot_convergence(results: TuningResult | Sequence[TuningResult], ax: Any = N
     if finite.size and np.all(finite > 0):
         ax.set_yscale("log")
     ax.set_xlabel("iteration")
-    ax.set_ylabel("cost")
+    ax.set_ylabel(cost_label)
     ax.set_title("Swarm convergence")
     ax.legend()
     return fig
