@@ -65,7 +65,7 @@ def _metrics(text: str) -> dict[str, float]:
 
 
 def _check_outputs(out, n):
-    for name in ("signals.csv", "tracking.png", "loop.png", "error.png"):
+    for name in ("signals.csv", "simulation.png"):
         assert (out / name).stat().st_size > 0
     assert not list(out.glob(".*tmp"))
     data = np.genfromtxt(out / "signals.csv", delimiter=",", names=True)
@@ -79,7 +79,8 @@ def msma_inverse_file(tmp_path_factory):
     plant = MSMAActuator(seed=1)
     data = record(plant, identification_excitation(plant.input_range, 1e-4))
     inv = identify_inverse(data, n_operators=150, solver="seminormal").model
-    return save_model(inv, tmp_path_factory.mktemp("model") / "inverse.json")
+    return save_model(inv, tmp_path_factory.mktemp("model") / "inverse.json",
+                      {"output_range": [-0.01, 1.01]})
 
 
 def test_msma_end_to_end_with_identified_inverse(msma_inverse_file, tmp_path, capsys):
@@ -95,9 +96,11 @@ def test_msma_end_to_end_with_identified_inverse(msma_inverse_file, tmp_path, ca
         assert set(metrics[ctrl]) == {"error_rate_percent", "mse", "rmse", "mae",
                                       "max_abs_error", "nrmse_percent"}
         data = _check_outputs(out, 5000)
-        # the default sine: one-sided on [0.05, 0.95] mm at 1 Hz, 1e-4 s steps
-        assert data["reference"].min() == pytest.approx(0.05)
-        assert data["reference"][-1] == pytest.approx(0.95, abs=1e-6)
+        # the default sine: one-sided from the plant's rest output (0 mm: the MSMA actuator
+        # starts unextended) to 90 % of the way to the top of the recorded output range,
+        # 1.01 mm: 0.909 mm after half a period of 1 Hz
+        assert data["reference"][0] == 0.0
+        assert data["reference"].max() == pytest.approx(0.909, abs=1e-6)   # peak at 0.5 s
         assert np.mean((data["e"]) ** 2) == pytest.approx(metrics[ctrl]["mse"], rel=1e-5)
         assert 0.0 <= data["u"].min() and data["u"].max() <= 0.7
     assert metrics["hybrid"]["mse"] < metrics["open-loop"]["mse"]
@@ -115,9 +118,106 @@ def test_pi_plant_from_forward_model_file_tracks_at_round_off(tmp_path, capsys):
 def test_model_of_the_wrong_kind_or_units_is_refused(msma_inverse_file, tmp_path, capsys):
     assert main(["simulate", "--plant", "pi", "--model", str(msma_inverse_file),
                  "--out", str(tmp_path / "o")]) == 2
-    assert "forward PIModel" in error_line(capsys)
-    # a forward model in T -> mm inverted gives mm -> T: fine; one in mm -> T is refused
+    assert "holds an inverse model" in error_line(capsys)
+    # a PIModel in mm -> T is read as a forward model (no role recorded) and refused; the
+    # same file declared an inverse (role in its provenance) is accepted in that role
     bad = save_model(demo_model().inverse(), tmp_path / "backwards.json")
     assert main(["simulate", "--plant", "msma", "--model", str(bad),
                  "--out", str(tmp_path / "o")]) == 2
-    assert "must map mm to T" in error_line(capsys)
+    assert "a forward model for plant 'msma' must map T to mm" in error_line(capsys)
+    inverse = save_model(demo_model().inverse(), tmp_path / "inverse.json",
+                         {"role": "inverse", "output_range": [0, 1]})
+    assert main(["simulate", "--plant", "msma", "--model", str(inverse), "--duration", "0.01",
+                 "--out", str(tmp_path / "o")]) == 0
+    assert "with the inverse model" in capsys.readouterr().out
+    stop_as_forward = save_model(demo_model().to_stop(), tmp_path / "stop.json",
+                                 {"role": "forward", "output_range": [0, 1]})
+    assert main(["simulate", "--plant", "msma", "--model", str(stop_as_forward),
+                 "--duration", "0.01", "--out", str(tmp_path / "p")]) == 0
+    assert "with the forward model" in capsys.readouterr().out
+
+
+def _offset_model(p0: float = 0.5) -> "PIModel":
+    """A forward PI model V -> um with an offset c = 0.3 um (its rest output at u = 0)."""
+    from hystcomp.models import PIModel
+
+    r = np.linspace(0.0, 4.0, 12, endpoint=False)
+    return PIModel(p0, r, 0.4 * np.exp(-r), offset=0.3, input_unit="V", output_unit="um")
+
+
+def test_pi_plant_with_offset_is_compensated_to_round_off_from_its_rest_state(tmp_path, capsys):
+    # the default reference starts at the rest output c = 0.3 um and rises 90 % of the way to
+    # the recorded top 1.5 um: 0.3 -> 1.38 um; the exact inverse from the inverse state of
+    # the model at rest leaves round-off only (the zero-state inverse would be off by ~c)
+    model = _offset_model()
+    path = save_model(model, tmp_path / "forward.json", {"output_range": [0.3, 1.5]})
+    out = tmp_path / "o"
+    assert main(["simulate", "--plant", "pi", "--controller", "open-loop", "--model", str(path),
+                 "--out", str(out)]) == 0
+    m = _metrics(capsys.readouterr().out)
+    data = _check_outputs(out, 10000)
+    assert data["reference"][0] == pytest.approx(0.3, abs=1e-15)
+    assert data["reference"].max() == pytest.approx(0.3 + 0.9 * 1.2, abs=1e-12)
+    assert m["max_abs_error"] <= 1e-9 * (0.9 * 1.2)
+    from hystcomp.control import InverseFeedforward
+
+    zero_state = InverseFeedforward(model.inverse()).signal(data["reference"])
+    assert np.max(np.abs(model(zero_state) - data["reference"])) > 1e-3
+
+
+def test_reference_options_override_the_defaults(tmp_path, capsys):
+    path = save_model(_offset_model(), tmp_path / "forward.json")   # no output range recorded
+    assert main(["simulate", "--plant", "pi", "--controller", "open-loop", "--model", str(path),
+                 "--duration", "0.01", "--out", str(tmp_path / "x")]) == 2
+    assert "records no output range" in error_line(capsys)
+    assert main(["simulate", "--plant", "pi", "--controller", "open-loop", "--model", str(path),
+                 "--amplitude", "0.5", "--minimum", "0.4", "--duration", "0.5",
+                 "--out", str(tmp_path / "o")]) == 0
+    data = _check_outputs(tmp_path / "o", 5000)
+    assert data["reference"][0] == pytest.approx(0.4, abs=1e-15)
+    assert data["reference"].max() == pytest.approx(0.9, abs=1e-6)
+
+
+def test_gains_file_drives_the_hybrid_like_the_same_gains_given_as_options(
+        msma_inverse_file, tmp_path, capsys):
+    from hystcomp.gains_io import save_gains
+
+    gains = save_gains(tmp_path / "gains.json", kp=0.5, ki=300.0, kd=1e-4, sample_time=1e-4,
+                       u_min=0.0, u_max=0.7, input_unit="T", output_unit="mm")
+    common = ["simulate", "--model", str(msma_inverse_file), "--duration", "0.2"]
+    assert main([*common, "--gains", str(gains), "--out", str(tmp_path / "a")]) == 0
+    a = _metrics(capsys.readouterr().out)
+    assert main([*common, "--kp", "0.5", "--ki", "300", "--kd", "1e-4",
+                 "--out", str(tmp_path / "b")]) == 0
+    assert _metrics(capsys.readouterr().out) == a
+    assert main([*common, "--gains", str(gains), "--kp", "9", "--out", str(tmp_path / "c")]) == 0
+    assert _metrics(capsys.readouterr().out) == a       # the file replaces --kp/--ki/--kd
+    # refused: another sample time, other units, an open loop with gains
+    assert main([*common, "--gains", str(gains), "--sample-time", "2e-4",
+                 "--out", str(tmp_path / "d")]) == 2
+    assert "tuned at sample time 0.0001 s" in error_line(capsys)
+    volts = save_gains(tmp_path / "volts.json", kp=1, ki=1, kd=0, sample_time=1e-4,
+                       input_unit="V", output_unit="um")
+    assert main([*common, "--gains", str(volts), "--out", str(tmp_path / "e")]) == 2
+    assert "gains for V per um" in error_line(capsys)
+    assert main([*common, "--gains", str(gains), "--controller", "open-loop",
+                 "--out", str(tmp_path / "f")]) == 2
+    assert "--gains needs --controller hybrid" in error_line(capsys)
+
+
+@pytest.mark.parametrize("command", ["simulate", "tune"])
+def test_simulate_and_tune_refuse_the_same_model_files(command, tmp_path, capsys):
+    # a forward model in V -> um is not a model of the MSMA actuator (T -> mm), and a forward
+    # model with p0 < 0 has no inverse: both commands read model files through one helper
+    extra = ["--iterations", "0", "--particles", "2"] if command == "tune" else []
+    volts = save_model(_offset_model(), tmp_path / "volts.json", {"output_range": [0, 1]})
+    assert main([command, "--model", str(volts), "--duration", "0.01", *extra,
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "a forward model for plant 'msma' must map T to mm" in error_line(capsys)
+    neg = _offset_model(p0=-0.5)
+    neg = type(neg)(-0.5, neg.thresholds, neg.weights, input_unit="T", output_unit="mm")
+    path = save_model(neg, tmp_path / "neg.json", {"output_range": [0, 1]})
+    assert main([command, "--model", str(path), "--duration", "0.01", *extra,
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "p0" in error_line(capsys)
+    assert not (tmp_path / "o").exists()

@@ -9,7 +9,8 @@ import pytest
 
 from hystcomp.cli.main import main
 from hystcomp.control import PID, HybridController
-from hystcomp.model_io import save_model
+from hystcomp.gains_io import load_gains
+from hystcomp.model_io import load_model, save_model
 from hystcomp.plants import MSMAActuator
 from hystcomp.simulate import simulate
 from hystcomp.tuning import closed_loop_objective, crossover_pso
@@ -103,7 +104,7 @@ def test_tune_missing_out_exits_2(capsys):
 
 def test_tune_end_to_end_with_a_model_file(tmp_path, capsys):
     inv = msma_tuning_problem(n_operators=100, duration=0.05).inverse_model
-    model = save_model(inv, tmp_path / "model.json")
+    model = save_model(inv, tmp_path / "model.json", {"output_range": [0.0, 1.0]})
     out = tmp_path / "run"
     argv = ["tune", "--model", str(model), "--method", "pso", "--particles", "3",
             "--iterations", "2", "--duration", "0.05", "--disturbance", "0.02", "--out", str(out)]
@@ -124,4 +125,11 @@ def test_tune_identifies_a_model_when_none_is_given(tmp_path, capsys):
             "--n-operators", "50", "--out", str(out)]
     assert main(argv) == 0
     assert "identifying an inverse model (50 stop operators)" in capsys.readouterr().out
-    assert json.loads((out / "tuning.json").read_text())["model"] is None
+    # the identified inverse is saved in the output folder and is the model of the run
+    assert json.loads((out / "tuning.json").read_text())["model"] == str(out / "inverse.json")
+    assert load_model(out / "inverse.json").n_operators == 50
+    gains = load_gains(out / "gains.json")
+    doc = json.loads((out / "tuning.json").read_text())
+    assert [gains[k] for k in ("kp", "ki", "kd")] == list(doc["best_gains"].values())
+    assert (gains["input_unit"], gains["output_unit"], gains["u_min"], gains["u_max"]) == (
+        "T", "mm", 0.0, 0.7)
