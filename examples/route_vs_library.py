@@ -52,17 +52,19 @@ def _error_rate(stdout: str) -> float:
     return float(re.search(r"^\s+error_rate_percent\s+(\S+) %", stdout, flags=re.M).group(1))
 
 
-def command_line_route(work: Path, operators: int, iterations: int) -> dict[str, float]:
-    """Error rates [%] of the open loop and the tuned hybrid along the command-line route."""
+def command_line_route(work: Path, operators: int, iterations: int,
+                       run=cli) -> dict[str, float]:
+    """Error rates [%] of the open loop and the tuned hybrid along the command-line route;
+    ``run(args, cwd) -> stdout`` runs one command (a new process by default)."""
     work.mkdir(parents=True, exist_ok=True)
-    cli(["excite", "--plant", "msma", "--out", "msma.csv"], work)
-    cli(["identify", "msma.csv", "--model", "inverse-pi", "--operators", str(operators),
+    run(["excite", "--plant", "msma", "--out", "msma.csv"], work)
+    run(["identify", "msma.csv", "--model", "inverse-pi", "--operators", str(operators),
          "-o", "inverse.json"], work)
-    cli(["tune", "--model", "inverse.json", "--iterations", str(iterations), "--out", "tuned"],
+    run(["tune", "--model", "inverse.json", "--iterations", str(iterations), "--out", "tuned"],
         work)
-    open_loop = cli(["simulate", "--controller", "open-loop", "--model", "inverse.json",
+    open_loop = run(["simulate", "--controller", "open-loop", "--model", "inverse.json",
                      "--out", "open-loop"], work)
-    hybrid = cli(["simulate", "--model", "inverse.json", "--gains", "tuned/gains.json",
+    hybrid = run(["simulate", "--model", "inverse.json", "--gains", "tuned/gains.json",
                   "--out", "hybrid"], work)
     return {"open_loop": _error_rate(open_loop), "hybrid": _error_rate(hybrid)}
 
@@ -92,12 +94,12 @@ def library_route(operators: int, iterations: int) -> dict[str, float]:
             "hybrid": closed.metrics["error_rate_percent"]}
 
 
-def compare(work: Path, operators: int, iterations: int) -> dict:
+def compare(work: Path, operators: int, iterations: int, run=cli) -> dict:
     """Both routes in one run: error rates, ratios and wall times."""
     t0 = time.perf_counter()
     lib = library_route(operators, iterations)
     t1 = time.perf_counter()
-    route = command_line_route(work, operators, iterations)
+    route = command_line_route(work, operators, iterations, run)
     t2 = time.perf_counter()
     return {"operators": operators, "iterations": iterations,
             "library_error_rate_percent": lib, "cli_error_rate_percent": route,

@@ -21,7 +21,8 @@ _EXCITABLE = tuple(name for name, entry in PLANTS.items() if not entry.model_is_
 @click.option("--frequency", default=2.0, show_default=True,
               type=click.FloatRange(min=0, min_open=True), help="Excitation frequency [Hz].")
 @click.option("--periods", default=6, show_default=True, type=click.IntRange(min=1),
-              help="Periods of the excitation (2 full ones, then a decaying envelope).")
+              help="Periods of the excitation (the first 2 at full amplitude, then a "
+                   "decaying envelope).")
 @click.option("--floor", default=0.1, show_default=True, type=click.FloatRange(0.0, 1.0),
               help="Final envelope, as a fraction of the input range.")
 @click.option("--sample-time", default=1e-4, show_default=True,
@@ -40,7 +41,7 @@ def excite(plant_name, out_path, frequency, periods, floor, sample_time, seed) -
 
     plant = PLANTS[plant_name].build(sample_time, seed, None, True)
     u = identification_excitation(plant.input_range, sample_time, frequency=frequency,
-                                  periods=periods, floor=floor)
+                                  periods=periods, full_periods=min(2, periods), floor=floor)
     data = record(plant, u)
     save_csv(data, out_path)
     click.echo(f"{plant_name}: {len(data)} samples over {data.t[-1]:.4g} s; u in "
