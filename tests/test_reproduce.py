@@ -72,3 +72,19 @@ def test_cli_writes_every_output(tmp_path, capsys):
     report = (out / "report.md").read_text()
     assert "0.67 %" in report and "![fig14_hybrid_tracking](fig14_hybrid_tracking.png)" in report
     assert "hybrid_disturbed" in capsys.readouterr().out
+
+
+def test_study_shows_scenario_table_and_error_rate_figure(quick_study):
+    import re
+
+    from matplotlib.figure import Figure
+
+    html = quick_study._repr_html_()
+    rows = dict((n, (v, u)) for n, v, u in re.findall(
+        r"<tr><td>(.*?)</td><td>(.*?)</td><td>(.*?)</td></tr>", html))
+    for name, res in quick_study.simulations.items():
+        assert rows[f"{name}: error rate"] == (f"{res.metrics['error_rate_percent']:.4g}", "%")
+        assert rows[f"{name}: MSE"][1] == "mm²"
+    fig = quick_study.plot()
+    assert isinstance(fig, Figure) and fig.axes[0].get_ylabel() == "error rate [%]"
+    assert len(fig.axes[0].patches) == len(quick_study.simulations)

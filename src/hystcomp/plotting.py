@@ -18,7 +18,8 @@ def plot_fit(t, x, measured, predicted, *, split: int | None = None, time_unit: 
 
     Parameters
     ----------
-    t : array_like, shape (N,)
+    t : array_like, shape (N,), or None
+        Time; None plots against the sample index.
     x : array_like, shape (N,)
         The model input (``u`` for a forward model, ``y`` for an inverse model).
     measured, predicted : array_like, shape (N,)
@@ -29,7 +30,9 @@ def plot_fit(t, x, measured, predicted, *, split: int | None = None, time_unit: 
     """
     from matplotlib.figure import Figure
 
-    t, x = np.asarray(t, float), np.asarray(x, float)
+    x = np.asarray(x, float)
+    xlabel = "sample" if t is None else f"time [{time_unit}]"
+    t = np.arange(x.size) if t is None else np.asarray(t, float)
     measured, predicted = np.asarray(measured, float), np.asarray(predicted, float)
     fig = Figure(figsize=(11, 4.5), layout="constrained")
     ax_t, ax_l = fig.subplots(1, 2, width_ratios=[1.6, 1])
@@ -38,7 +41,7 @@ def plot_fit(t, x, measured, predicted, *, split: int | None = None, time_unit: 
     ax_t.plot(t, measured - predicted, lw=0.6, color="0.4", label="error")
     if split is not None:
         ax_t.axvline(t[split], color="k", ls="--", lw=0.8, label="fit | validation")
-    ax_t.set_xlabel(f"time [{time_unit}]")
+    ax_t.set_xlabel(xlabel)
     ax_t.set_ylabel(target_label)
     ax_t.legend(loc="upper left", fontsize=8)
     ax_l.plot(x, measured, lw=0.6, label="measured")

@@ -39,6 +39,7 @@ import numpy as np
 from ._kernels import control as _kc
 from ._validation import as_float, as_int, as_matrix, as_signal
 from .control import PID, HybridController, InverseFeedforward
+from .display import RichDisplay
 from .errors import ShapeError, ValidationError
 from .metrics import tracking_metrics
 from .plants.base import CompiledPlant
@@ -50,8 +51,8 @@ _METRIC_NAMES = ("error_rate_percent", "mse", "rmse", "mae", "max_abs_error", "n
 
 
 @dataclass(frozen=True)
-class SimulationResult:
-    """One closed-loop (or open-loop) run.
+class SimulationResult(RichDisplay):
+    """One closed-loop (or open-loop) run (shown in Jupyter as a metrics table and :meth:`plot`).
 
     Attributes
     ----------

@@ -29,6 +29,7 @@ import numpy as np
 from scipy.optimize import lsq_linear
 
 from .._validation import as_float, as_int, as_signal, as_thresholds, as_vector, check_same_length
+from ..display import RichDisplay
 from ..errors import ValidationError
 from ..metrics import fit_metrics
 from ..models import PIModel, StopPIModel
@@ -67,8 +68,9 @@ def threshold_grid(x, n_operators: int, span: float | None = None) -> np.ndarray
 
 
 @dataclass(frozen=True)
-class FitResult:
-    """Result of :func:`fit_pi` / :func:`fit_inverse_pi`.
+class FitResult(RichDisplay):
+    """Result of :func:`fit_pi` / :func:`fit_inverse_pi` (shown in Jupyter as a table and
+    :meth:`plot`).
 
     Attributes
     ----------
@@ -79,11 +81,43 @@ class FitResult:
         (in the unit of the regression target).
     settings : dict
         Everything needed to repeat the fit (JSON-serialisable; goes into model files).
+    x, target, fitted : ndarray, shape (N,), optional
+        The model input, the regression target and the fitted model output over the whole
+        record (for :meth:`plot`).
     """
 
     model: PIModel | StopPIModel
     metrics: dict[str, float]
     settings: dict[str, Any] = field(default_factory=dict)
+    x: np.ndarray | None = field(default=None, repr=False, compare=False)
+    target: np.ndarray | None = field(default=None, repr=False, compare=False)
+    fitted: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    def _summary_rows(self) -> list[tuple[str, str, str]]:
+        unit = self.model.output_unit
+        rows = [(k, f"{v:.6g}", "%" if k.endswith("percent") else unit)
+                for k, v in self.metrics.items()]
+        rows += [(k, str(self.settings[k]), "") for k in ("model", "n_operators", "start",
+                                                           "stop", "monotone", "solver")
+                 if k in self.settings]
+        return rows
+
+    def plot(self) -> Any:
+        """Target and fitted output against the sample, and the loop target vs input, with
+        the end of the fit window marked (:func:`hystcomp.plotting.plot_fit`)."""
+        from ..plotting import plot_fit
+
+        if self.x is None:
+            raise ValidationError("FitResult.plot needs the fitted record; this result was "
+                                  "built without x/target/fitted")
+        m = self.model
+        names = ("u", "y") if self.settings.get("model") == "pi" else ("y", "u")
+        stop = self.settings.get("stop", self.x.size)
+        return plot_fit(None, self.x, self.target, self.fitted,
+                        split=stop if stop < self.x.size else None,
+                        x_label=f"{names[0]} [{m.input_unit or 'no unit'}]",
+                        target_label=f"{names[1]} [{m.output_unit or 'no unit'}]",
+                        title=f"{type(m).__name__}, {m.n_operators} operators")
 
 
 def _fit(x, target, *, kind: str, n_operators, thresholds, span, start, stop, sample_weights,
@@ -145,7 +179,8 @@ def _fit(x, target, *, kind: str, n_operators, thresholds, span, start, stop, sa
         "initial_covariance": est.initial_covariance, "method": method, "solver": solver,
         "monotone": bool(monotone), "sample_weights": sample_weights is not None,
     }
-    return FitResult(model, fit_metrics(ts[k0:k1], fitted[k0:k1]), settings)
+    return FitResult(model, fit_metrics(ts[k0:k1], fitted[k0:k1]), settings, x=xs, target=ts,
+                     fitted=fitted)
 
 
 def fit_pi(u, y, *, n_operators: int = 20, thresholds=None, span: float | None = None,

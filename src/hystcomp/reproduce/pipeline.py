@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..control import HybridController, InverseFeedforward
+from ..display import RichDisplay
 from ..errors import ConfigError
 from ..identification import FitResult
 from ..signals import Disturbance, Signal
@@ -40,8 +41,11 @@ SCENARIOS = {
 
 
 @dataclass
-class Study:
-    """Everything the reproduction computed (inputs of the figures, tables and report)."""
+class Study(RichDisplay):
+    """Everything the reproduction computed (inputs of the figures, tables and report).
+
+    Shown in Jupyter as the scenario table (error rate, MSE) and :meth:`plot`.
+    """
 
     config: dict[str, Any]
     seeds: dict[str, int]
@@ -54,6 +58,28 @@ class Study:
     gains: dict[str, list[float]] = field(default_factory=dict)
     tuning: dict[str, TuningResult] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+
+    def _summary_rows(self) -> list[tuple[str, str, str]]:
+        rows = []
+        for name, res in self.simulations.items():
+            m = res.metrics
+            rows.append((f"{name}: error rate", f"{m['error_rate_percent']:.4g}", "%"))
+            rows.append((f"{name}: MSE", f"{m['mse']:.4g}", f"{res.output_unit}²"))
+        return rows
+
+    def plot(self) -> Any:
+        """Error rate of every scenario, without and with the interference (bar chart)."""
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(7.5, 3.8), layout="constrained")
+        ax = fig.add_subplot()
+        names = list(self.simulations)
+        ax.bar(range(len(names)), [self.simulations[n].metrics["error_rate_percent"]
+                                   for n in names])
+        ax.set_xticks(range(len(names)), names, rotation=30, ha="right")
+        ax.set_ylabel("error rate [%]")
+        ax.set_title("Reproduction: tracking error rate by scenario")
+        return fig
 
 
 def _effective(cfg: dict[str, Any]) -> dict[str, Any]:

@@ -37,15 +37,16 @@ def plot_convergence(results: TuningResult | Sequence[TuningResult], ax: Any = N
         The figure holding ``ax``. ``plt.show()`` is never called. The cost axis is
         logarithmic when every plotted finite cost is positive.
     """
-    import matplotlib.pyplot as plt
-
     runs = [results] if isinstance(results, TuningResult) else list(results)
     names = [r.method for r in runs] if labels is None else list(labels)
     if len(names) != len(runs):
         raise ShapeError(f"labels of plot_convergence must have one entry per result; got "
                          f"{len(names)} labels for {len(runs)} results")
     if ax is None:
-        fig, ax = plt.subplots(figsize=(6.0, 4.0))
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(6.0, 4.0), layout="constrained")
+        ax = fig.add_subplot()
     else:
         fig = ax.figure
     values = []

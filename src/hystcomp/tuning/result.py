@@ -7,6 +7,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..display import RichDisplay
+
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
@@ -14,8 +16,10 @@ __all__ = ["TuningResult"]
 
 
 @dataclass(frozen=True, eq=False)
-class TuningResult:
+class TuningResult(RichDisplay):
     """Outcome of :func:`~hystcomp.tuning.crossover_pso` or :func:`~hystcomp.tuning.pso`.
+
+    Shown in Jupyter as a summary table and the convergence plot.
 
     Modelled on :class:`scipy.optimize.OptimizeResult` as returned by
     :func:`scipy.optimize.differential_evolution`.
