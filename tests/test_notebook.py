@@ -1,0 +1,70 @@
+"""``examples/tutorial.ipynb`` executes without error in a fresh kernel, and its results show
+as a table and a figure (HTML with an inline PNG)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+nbformat = pytest.importorskip("nbformat")
+nbclient = pytest.importorskip("nbclient")
+pytest.importorskip("ipykernel")
+
+ROOT = Path(__file__).resolve().parents[1]
+NOTEBOOK = ROOT / "examples" / "tutorial.ipynb"
+
+
+def _shared_data() -> str:
+    for base in (ROOT.parent, *ROOT.parents):
+        if (base / "shared" / "data" / "piezo-150V-1Hz.csv").is_file():
+            return str(base / "shared" / "data")
+    return ""
+
+
+def _execute(env: dict, folder: Path) -> "nbformat.NotebookNode":
+    nb = nbformat.read(NOTEBOOK, as_version=4)
+    old = dict(os.environ)
+    os.environ.update(env)
+    try:
+        nbclient.NotebookClient(nb, timeout=120, kernel_name="python3",
+                                resources={"metadata": {"path": str(folder)}}).execute()
+    finally:
+        os.environ.clear()
+        os.environ.update(old)
+    return nb
+
+
+def _html_outputs(nb) -> list[str]:
+    return [out["data"]["text/html"] for cell in nb.cells if cell.cell_type == "code"
+            for out in cell.get("outputs", []) if "text/html" in out.get("data", {})]
+
+
+def _text(nb) -> str:
+    return "".join(out.get("text", "") for cell in nb.cells if cell.cell_type == "code"
+                   for out in cell.get("outputs", []))
+
+
+@pytest.mark.parametrize("with_data", [True, False])
+def test_tutorial_runs_and_shows_tables_and_figures(with_data, tmp_path):
+    shared = _shared_data() if with_data else ""
+    if with_data and not shared:
+        pytest.skip("the shared data folder beside the repository is absent")
+    # without the data: run from a folder with no ../../shared or ../shared beside it
+    folder = NOTEBOOK.parent if with_data else tmp_path / "a" / "b"
+    folder.mkdir(parents=True, exist_ok=True)
+    env = {"PYTHONPATH": os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]),
+           "MPLBACKEND": "Agg", "HYSTCOMP_SHARED_DATA": shared}
+    nb = _execute(env, folder)
+    html = _html_outputs(nb)
+    # fit, open loop, tuning, hybrid on the MSMA (+ piezo fit and exact compensation)
+    assert len(html) == (6 if shared else 4)
+    assert all("<table>" in h and "data:image/png;base64," in h for h in html)
+    text = _text(nb)
+    assert "error rate: open loop" in text
+    if shared:
+        max_e = float(text.split("max |e| = ")[1].split()[0])
+        assert max_e <= 1e-9 * 40           # round-off against the ~40 um range
+    else:
+        assert "not found, skipping this part" in text
