@@ -144,3 +144,50 @@ def test_controllers_refuse_wrong_types():
         HybridController("model", PID(1, 0, 0, 1))
     with pytest.raises(ValidationError, match="u_min of HybridController must be < u_max"):
         HybridController(demo_model().inverse(), PID(1, 0, 0, 1), u_min=2.0, u_max=1.0)
+
+
+def _offset_model():
+    from hystcomp.models import PIModel
+
+    r = np.linspace(0.0, 0.5, 10, endpoint=False)
+    return PIModel(0.4, r, 0.05 * np.exp(-3 * r), offset=0.3)
+
+
+def test_from_model_compensates_a_model_with_offset_exactly_from_rest():
+    # from the zero state the model outputs c = 0.3 at u = 0; the inverse must start from
+    # the inverse state of that rest state (z' = P z + tail + c = c), not from zero
+    model = _offset_model()
+    yd = 0.3 + 0.25 * (1 - np.cos(np.linspace(0, 6 * np.pi, 1500)))
+    ff = InverseFeedforward.from_model(model)
+    u = ff.signal(yd)
+    assert np.max(np.abs(model(u) - yd)) <= 1e-12
+    assert u[0] == pytest.approx(0.0, abs=1e-15)          # rest output -> rest input
+    np.testing.assert_array_equal([ff.step(v) for v in yd], u)
+    ff.reset()
+    np.testing.assert_array_equal([ff.step(v) for v in yd], u)
+    zero = InverseFeedforward(model.inverse()).signal(yd)
+    assert np.max(np.abs(model(zero) - yd)) > 1e-2        # the zero-state inverse is off
+
+
+@pytest.mark.parametrize("form", ["play", "stop"])
+def test_from_model_continues_from_a_given_model_state(form):
+    model = _offset_model() if form == "play" else _offset_model().to_stop()
+    prefix = 0.4 * np.sin(np.linspace(0, 3 * np.pi, 400)) + 0.2
+    _, state = model.run(prefix)
+    y_end = model(prefix)[-1]
+    yd = y_end + 0.2 * np.sin(np.linspace(0, 4 * np.pi, 800))
+    u = InverseFeedforward.from_model(model, state).signal(yd)
+    y, _ = model.run(u, state)
+    assert np.max(np.abs(y - yd)) <= 1e-12
+
+
+def test_initial_state_is_validated_and_kept_by_with_gains():
+    model = _offset_model()
+    with pytest.raises(ValidationError, match="state"):
+        InverseFeedforward(model.inverse(), initial_state=np.zeros(3))
+    with pytest.raises(TypeError, match="forward_model"):
+        InverseFeedforward.from_model("model")
+    ff = InverseFeedforward.from_model(model)
+    hyb = HybridController(ff, PID(0.1, 1.0, 0.0, 1e-3)).with_gains(0.2, 2.0, 0.0)
+    np.testing.assert_array_equal(hyb.feedforward.initial_state, ff.initial_state)
+    np.testing.assert_array_equal(hyb.feedforward.signal([0.3, 0.4]), ff.signal([0.3, 0.4]))
