@@ -110,8 +110,9 @@ def _metric_line(name: str, m: dict, unit: str) -> str:
 @click.option("--method", type=click.Choice(["batch", "recursive"]), default="batch",
               show_default=True, help="Closed-form batch solution or the RWLS recursion.")
 @click.option("--solver", type=click.Choice(["qr", "seminormal"]), default="seminormal",
-              show_default=True, help="Batch solver: corrected semi-normal equations (as in hystcomp reproduce), "
-                                      "or Householder QR (about 2x slower at 2000 operators).")
+              show_default=True,
+              help="Batch solver: corrected semi-normal equations (as in hystcomp reproduce) "
+                   "or Householder QR (about 2x slower at 2000 operators).")
 @click.option("--forgetting-factor", default=1.0, show_default=True,
               type=click.FloatRange(0.0, 1.0, min_open=True))
 @click.option("--input-unit", default="", help="Unit of u [default: from the CSV header "
