@@ -8,7 +8,7 @@ import pytest
 from hystcomp import PIModel, StopPIModel
 from hystcomp.cli.main import main
 from hystcomp.datasets import Dataset, load_csv, load_npz
-from hystcomp.errors import DataFileError
+from hystcomp.errors import DataFileError, ValidationError
 from hystcomp.model_io import load_model, read_provenance, save_model
 
 
@@ -122,3 +122,39 @@ def test_cli_identify_writes_model_and_png(tmp_path, capsys):
     rc = main(["identify", str(tmp_path / "nope.csv"), "-o", str(out)])
     assert rc == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_dataset_window_in_time_units_both_ends():
+    t = np.arange(10) * 0.1
+    d = Dataset(t, np.sin(t), np.cos(t))
+    assert d.window(0.2, 0.5) == (2, 5)              # start <= t < stop
+    assert d.window(0.25, 0.5) == (3, 5)
+    assert d.window(None, 0.15) == (0, 2)
+    assert d.window(0.8, None) == (8, 10)
+    assert d.window() == (0, 10)
+    with pytest.raises(ValidationError, match="holds 1 samples"):
+        d.window(0.3, 0.4)
+    with pytest.raises(ValidationError, match="holds 0 samples"):
+        d.window(2.0)
+    with pytest.raises(ValidationError, match="start of Dataset.window must be < stop"):
+        d.window(0.5, 0.5)
+
+
+def test_save_csv_round_trips_bitwise_with_units_in_the_header(tmp_path):
+    from hystcomp.datasets import save_csv
+
+    rng = np.random.default_rng(3)
+    d = Dataset(np.cumsum(rng.uniform(0.1, 1.0, 50)), rng.normal(size=50), rng.normal(size=50),
+                input_unit="V", output_unit="um")
+    path = save_csv(d, tmp_path / "d.csv")
+    assert path.read_text().splitlines()[0] == "t [s],u [V],y [um]"
+    back = load_csv(path)
+    for k in ("t", "u", "y"):
+        np.testing.assert_array_equal(getattr(back, k), getattr(d, k))
+    assert (back.input_unit, back.output_unit) == ("V", "um")
+    # units given to load_csv win over the header's; a header without brackets gives none
+    assert load_csv(path, input_unit="A").input_unit == "A"
+    (tmp_path / "plain.csv").write_text("t,u,y\n0,1,2\n1,2,3\n")
+    assert load_csv(tmp_path / "plain.csv").output_unit == ""
+    with pytest.raises(TypeError, match="data of save_csv must be a Dataset"):
+        save_csv({"t": []}, tmp_path / "x.csv")
