@@ -49,6 +49,7 @@ import numpy as np
 from ._kernels import control as _kc
 from ._validation import as_float, as_int, as_matrix, as_signal
 from .contract import loop_kernel
+from .display import RichDisplay
 from .errors import ShapeError, ValidationError
 from .metrics import tracking_metrics
 
@@ -61,8 +62,8 @@ _TS_RTOL = 1e-9
 
 
 @dataclass(frozen=True)
-class SimulationResult:
-    """One closed-loop (or open-loop) run.
+class SimulationResult(RichDisplay):
+    """One closed-loop (or open-loop) run (shown in Jupyter as a metrics table and :meth:`plot`).
 
     Attributes
     ----------
@@ -102,8 +103,8 @@ class SimulationResult:
     input_unit: str = ""
     output_unit: str = ""
 
-    def plot(self) -> dict[str, Any]:
-        """Figures ``{"tracking", "loop", "error"}`` (see :mod:`hystcomp.control.plotting`)."""
+    def plot(self) -> Any:
+        """One figure: tracking, input-output loop and error (:func:`plot_simulation`)."""
         from .control.plotting import plot_simulation
 
         return plot_simulation(self)

@@ -17,7 +17,7 @@ __all__ = ["plot_convergence"]
 
 
 def plot_convergence(results: TuningResult | Sequence[TuningResult], ax: Any = None,
-                     labels: Sequence[str] | None = None) -> Figure:
+                     labels: Sequence[str] | None = None, cost_label: str = "cost") -> Figure:
     """Best cost (solid) and mean finite cost (dashed) of the swarm against the iteration.
 
     Parameters
@@ -28,6 +28,8 @@ def plot_convergence(results: TuningResult | Sequence[TuningResult], ax: Any = N
         Axes to draw into; a new figure is created when omitted.
     labels : sequence of str, optional
         One legend label per result; the method names by default.
+    cost_label : str, default "cost"
+        Label of the cost axis, with its unit (e.g. ``"tracking MSE [mm²]"``).
 
     Returns
     -------
@@ -35,15 +37,16 @@ def plot_convergence(results: TuningResult | Sequence[TuningResult], ax: Any = N
         The figure holding ``ax``. ``plt.show()`` is never called. The cost axis is
         logarithmic when every plotted finite cost is positive.
     """
-    import matplotlib.pyplot as plt
-
     runs = [results] if isinstance(results, TuningResult) else list(results)
     names = [r.method for r in runs] if labels is None else list(labels)
     if len(names) != len(runs):
         raise ShapeError(f"labels of plot_convergence must have one entry per result; got "
                          f"{len(names)} labels for {len(runs)} results")
     if ax is None:
-        fig, ax = plt.subplots(figsize=(6.0, 4.0))
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(6.0, 4.0), layout="constrained")
+        ax = fig.add_subplot()
     else:
         fig = ax.figure
     values = []
@@ -58,7 +61,7 @@ def plot_convergence(results: TuningResult | Sequence[TuningResult], ax: Any = N
     if finite.size and np.all(finite > 0):
         ax.set_yscale("log")
     ax.set_xlabel("iteration")
-    ax.set_ylabel("cost")
+    ax.set_ylabel(cost_label)
     ax.set_title("Swarm convergence")
     ax.legend()
     return fig
