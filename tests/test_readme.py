@@ -4,9 +4,10 @@ Each block runs in a fresh temporary folder ``tmp/run`` with ``hystcomp`` on the
 package from this checkout on ``PYTHONPATH`` and ``HYSTCOMP_QUICK=1`` (the reduced settings the
 README names). ``tmp/shared`` links to the shared folder beside the repository (the measured
 piezo record), so the README's ``../shared/...`` paths resolve; a block that needs it is
-skipped when it is absent. Two command segments of the Quickstart are not re-run here:
-``pip install ...`` (this checkout is already importable; CI installs it once) and
-``python -m pytest`` (this suite itself).
+skipped when it is absent. Three command segments are not re-run here: ``pip install ...``
+(this checkout is already importable; CI installs it once), ``python -m pytest`` (this suite
+itself) and ``python -m sphinx ...`` (the documentation build, which ``tests/test_docs.py``
+runs on a copy of ``docs/`` with the same flags).
 
 Figures the README states beside the piezo commands are compared with what those commands
 print (they do not depend on the quick settings).
@@ -25,7 +26,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
-_NOT_RERUN = (re.compile(r"^pip install "), re.compile(r"^python -m pytest\b"))
+_NOT_RERUN = (re.compile(r"^pip install "), re.compile(r"^python -m pytest\b"),
+              re.compile(r"^python -m sphinx -W -b html docs\b"))
 
 
 def _blocks(language: str) -> list[str]:

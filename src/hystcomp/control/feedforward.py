@@ -69,6 +69,8 @@ class InverseFeedforward(CompiledController):
                           RuntimeWarning, stacklevel=2)
         self.inverse_model = inverse_model
         self._model_kernel = inverse_model.kernel(initial_state)
+        #: The inverse model's initial state in the model's own format (None: its zero state).
+        self.initial_state = initial_state
         self._start_streaming()
 
     @classmethod
@@ -84,6 +86,11 @@ class InverseFeedforward(CompiledController):
         InversionError
             If ``forward_model`` is not invertible.
         """
+        if not (callable(getattr(forward_model, "inverse", None))
+                and callable(getattr(forward_model, "inverse_state", None))):
+            raise TypeError("forward_model of InverseFeedforward.from_model must be a model "
+                            "with inverse() and inverse_state() (e.g. PIModel); got "
+                            f"{type(forward_model).__name__}")
         return cls(forward_model.inverse(), initial_state=forward_model.inverse_state(state))
 
     def kernel(self) -> Kernel:
