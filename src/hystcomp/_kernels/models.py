@@ -1,0 +1,194 @@
+"""Step kernels of the model families in :mod:`hystcomp.models` (THEORY.md sections 9-11).
+
+Every kernel has the model signature of :mod:`hystcomp.contract`, ``step(x, params, state) -> y``,
+updates ``state`` (flat float64) in place and is driven over a whole signal by
+:func:`hystcomp._kernels.plants.simulate_kernel`, so streaming and batch evaluation run the same
+code and agree bitwise. No fastmath: the bisection inverse re-evaluates the forward kernels and
+must see the numbers the forward run produces.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .operators import play_value
+from .plants import saturate
+
+
+# -- modified PI: play PI and dead-zone superposition (section 9) ----------------------------
+@nb.njit(cache=True, inline="always")
+def dead_zone(v, d):
+    """One-sided dead zone Z_d(v): max(v - d, 0) for d > 0, v for d = 0, min(v - d, 0) for d < 0."""
+    if d > 0.0:
+        return max(v - d, 0.0)
+    if d < 0.0:
+        return min(v - d, 0.0)
+    return v
+
+
+@nb.njit(cache=True)
+def dead_zone_sum(v, d, w):
+    """S(v) = sum_i w_i Z_{d_i}(v) (memoryless)."""
+    acc = 0.0
+    for i in range(d.size):
+        acc += w[i] * dead_zone(v, d[i])
+    return acc
+
+
+@nb.njit(cache=True)
+def play_sum_step(x, r, p, p0, offset, z):
+    """One sample of the play PI: p0*x + sum_i p_i F_{r_i}[x] + offset; ``z`` updated in place."""
+    acc = 0.0
+    for i in range(r.size):
+        zi = play_value(x, r[i], z[i])
+        z[i] = zi
+        acc += p[i] * zi
+    return p0 * x + acc + offset
+
+
+@nb.njit(cache=True)
+def modified_pi_step(x, params, state):
+    """Modified PI: y = S(Gamma(x)) + c, or its inverse form x = Gamma'(S'(y - c)).
+
+    ``params = (r, p, p0, g, d, w, c, dead_zone_first)``: Gamma is the play PI with thresholds r,
+    weights p, linear weight p0 and offset g; S the dead-zone superposition (d, w); ``state`` the
+    play outputs. ``dead_zone_first`` selects the inverse order.
+    """
+    r, p, p0, g, d, w, c, dead_zone_first = params
+    if dead_zone_first:
+        return play_sum_step(dead_zone_sum(x - c, d, w), r, p, p0, g, state)
+    return dead_zone_sum(play_sum_step(x, r, p, p0, g, state), d, w) + c
+
+
+# -- generalized PI (section 10) ---------------------------------------------------------------
+@nb.njit(cache=True, inline="always")
+def tanh_envelope(v, env):
+    """gamma(v) = a0 tanh(a1 v + a2) + a3 with ``env = (a0, a1, a2, a3)``."""
+    return env[0] * math.tanh(env[1] * v + env[2]) + env[3]
+
+
+@nb.njit(cache=True)
+def generalized_pi_step(x, params, state):
+    """y = sum_i p_i S_{r_i}[x] + c, S_r[x](k) = max(gl(x) - r, min(gu(x) + r, S_r[x](k-1))).
+
+    ``params = (r, p, c, loading, unloading)`` with the envelopes as 4-element arrays
+    (:func:`tanh_envelope`); ``state`` the generalized play outputs.
+    """
+    r, p, c, loading, unloading = params
+    gl = tanh_envelope(x, loading)
+    gu = tanh_envelope(x, unloading)
+    acc = 0.0
+    for i in range(r.size):
+        s = max(gl - r[i], min(gu + r[i], state[i]))
+        state[i] = s
+        acc += p[i] * s
+    return acc + c
+
+
+@nb.njit(cache=True)
+def generalized_pi_inverse_step(y, params, state):
+    """x = gamma^-1(PI^-1[y]) for equal envelopes; the PI^-1 output is clipped into the band.
+
+    ``params = (r, p, p0, offset, env, band_low, band_high)``; gamma^-1(w) =
+    (atanh((w - a3)/a0) - a2)/a1.
+    """
+    r, p, p0, offset, env, band_low, band_high = params
+    w = saturate(play_sum_step(y, r, p, p0, offset, state), band_low, band_high)
+    return (math.atanh((w - env[3]) / env[0]) - env[2]) / env[1]
+
+
+# -- KP (ramp hysterons as clipped plays, section 11) ---------------------------------------
+@nb.njit(cache=True)
+def kp_model_step(u, params, state):
+    """KP model: xi_i = clip((F_{h_i}[u] - m_i)/a + 1/2, 0, 1), y = l*u + sum_i w_i xi_i + c.
+
+    Hysteron i is a play of half-width h_i about centre m_i followed by a unit ramp of width a
+    (rising over [alpha_i, alpha_i + a], falling over [beta_i - a, beta_i] with
+    m = (alpha + beta)/2, h = (alpha - beta + a)/2). ``state`` holds the play outputs;
+    ``params = (centre, half_width, w, inv_a, linear, offset, low, high)``.
+    """
+    m, h, w, inv_a, linear, offset, low, high = params
+    u = saturate(u, low, high)
+    acc = 0.0
+    for i in range(w.size):
+        z = play_value(u, h[i], state[i])
+        state[i] = z
+        acc += w[i] * min(1.0, max(0.0, (z - m[i]) * inv_a + 0.5))
+    return linear * u + acc + offset
+
+
+# -- monotone bisection inverse (section 11) ---------------------------------------------------
+@nb.njit(cache=False)
+def _trial(forward, fparams, state, scratch, u):
+    """The forward output at ``u`` from ``state`` without committing it (works on ``scratch``)."""
+    scratch[:] = state
+    return forward(u, fparams, scratch)
+
+
+@nb.njit(cache=False)
+def bisection_inverse_step(y, params, state):
+    """u with forward(u) = y by bisection on the nondecreasing one-step map, then commit.
+
+    ``params = (forward, forward_params, n, low, high, tol)``; ``state = [forward state (n),
+    u(k-1)]``. With f(u) = forward(u) - y from the frozen state: if f(u(k-1)) < 0 the smallest u
+    in (u(k-1), high] with f(u) >= 0 (high if none), if f(u(k-1)) > 0 the largest u in
+    [low, u(k-1)) with f(u) <= 0 (low if none), else u(k-1): the least motion on flat parts.
+    The bracket shrinks to ``tol`` (or to adjacent floats); the forward state is then advanced once with the solution.
+    """
+    forward, fparams, n, low, high, tol = params
+    s = state[:n]
+    scratch = np.empty(n)
+    u_prev = state[n]
+    f0 = _trial(forward, fparams, s, scratch, u_prev) - y
+    if f0 < 0.0:
+        lo, hi = u_prev, high
+        if _trial(forward, fparams, s, scratch, hi) - y < 0.0:
+            lo = hi
+        while hi - lo > tol:
+            mid = 0.5 * (lo + hi)
+            if not lo < mid < hi:
+                break
+            if _trial(forward, fparams, s, scratch, mid) - y >= 0.0:
+                hi = mid
+            else:
+                lo = mid
+        u = hi
+    elif f0 > 0.0:
+        lo, hi = low, u_prev
+        if _trial(forward, fparams, s, scratch, lo) - y > 0.0:
+            hi = lo
+        while hi - lo > tol:
+            mid = 0.5 * (lo + hi)
+            if not lo < mid < hi:
+                break
+            if _trial(forward, fparams, s, scratch, mid) - y <= 0.0:
+                lo = mid
+            else:
+                hi = mid
+        u = lo
+    else:
+        u = u_prev
+    forward(u, fparams, s)
+    state[n] = u
+    return u
+
+
+# -- regressors of the Preisach fit -------------------------------------------------------------
+@nb.njit(cache=True)
+def relay_states_run(u, alpha, beta, low, high, state, out):
+    """out[k, i] = relay i after u[k] (up, 1, if u >= alpha_i; down, 0, if u <= beta_i).
+
+    The same switching rule as :func:`hystcomp._kernels.plants.preisach_step`, which evaluates
+    the Preisach model; ``state`` is updated in place.
+    """
+    for k in range(u.size):
+        uk = saturate(u[k], low, high)
+        for i in range(alpha.size):
+            if uk >= alpha[i]:
+                state[i] = 1.0
+            elif uk <= beta[i]:
+                state[i] = 0.0
+            out[k, i] = state[i]

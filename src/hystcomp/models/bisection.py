@@ -1,0 +1,116 @@
+"""The exact streaming inverse of a monotone hysteresis model by bisection (THEORY.md §11)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .._kernels import models as _k
+from .._validation import as_float
+from ..contract import Kernel
+from ..errors import ValidationError
+from ._base import KernelModel
+
+__all__ = ["BisectionInverse", "check_input_range"]
+
+
+def check_input_range(value, owner: str) -> tuple[float, float]:
+    """A finite input range ``(low, high)`` with ``low < high``."""
+    try:
+        low, high = value
+    except (TypeError, ValueError):
+        raise ValidationError(f"input_range of {owner} must be a pair (low, high); got "
+                              f"{value!r}") from None
+    lo = as_float(low, "input_range[0]", owner)
+    hi = as_float(high, "input_range[1]", owner)
+    if not lo < hi:
+        raise ValidationError(f"input_range of {owner} must satisfy low < high; got "
+                              f"{value!r}")
+    return lo, hi
+
+
+def _forward_types() -> dict[str, type]:
+    from .generalized_pi import GeneralizedPIModel
+    from .preisach import KPModel, PreisachModel
+
+    return {c.__name__: c for c in (GeneralizedPIModel, KPModel, PreisachModel)}
+
+
+class BisectionInverse(KernelModel):
+    """Inverse of a forward model whose one-step map is nondecreasing, by bisection.
+
+    At each sample, with the forward state frozen at k-1 and :math:`f(u) = \\hat y(u) - y_d(k)`
+    nondecreasing: if :math:`f(u(k-1)) < 0` the smallest root in :math:`(u(k-1), u_{max}]`,
+    if :math:`f(u(k-1)) > 0` the largest in :math:`[u_{min}, u(k-1))` (least motion on flat
+    parts; the range end if unreachable), found on a copy of the state to ``tolerance``; the
+    forward state is then committed once with the solution (THEORY.md section 11).
+
+    Parameters
+    ----------
+    forward : KPModel, PreisachModel or GeneralizedPIModel
+        With ``input_range`` set and non-negative weights (monotone branches).
+    tolerance : float, optional
+        Width of the final bracket in input units; default ``1e-12 * (u_max - u_min)``.
+
+    Notes
+    -----
+    State: ``[forward state, u(k-1)]``; :meth:`state_for` builds it from a forward state.
+    Kernel: :func:`hystcomp._kernels.models.bisection_inverse_step`, about
+    :math:`\\log_2(\\text{range}/\\text{tol})` forward evaluations per sample.
+    """
+
+    def __init__(self, forward: KernelModel, *, tolerance: float | None = None) -> None:
+        name = "BisectionInverse"
+        if type(forward).__name__ not in _forward_types():
+            raise TypeError(f"forward of {name} must be one of {sorted(_forward_types())}; got "
+                            f"{type(forward).__name__}")
+        if forward.input_range is None:
+            raise ValidationError(f"forward.input_range of {name} must be set (the bracket of "
+                                  "the search); got None")
+        self.forward = forward
+        low, high = forward.input_range
+        self.tolerance = (1e-12 * (high - low) if tolerance is None else
+                          as_float(tolerance, "tolerance", name, low=0.0, low_open=True))
+        self.input_unit = forward.output_unit
+        self.output_unit = forward.input_unit
+        fk = forward.kernel()
+        params = (fk.step, fk.params, fk.initial_state.size, low, high, self.tolerance)
+        self._kernel = Kernel(_k.bisection_inverse_step, params,
+                              self.state_for(forward, fk.initial_state, None))
+
+    @staticmethod
+    def state_for(forward: KernelModel, state: np.ndarray, last_input: float | None) -> np.ndarray:
+        """``[state, last_input]``; ``last_input`` defaults to the lower end of the range."""
+        low, high = forward.input_range
+        u = low if last_input is None else as_float(last_input, "last_input",
+                                                    type(forward).__name__, low=low, high=high)
+        return np.concatenate((np.asarray(state, dtype=np.float64), [u]))
+
+    def _fields(self) -> dict[str, Any]:
+        return {"forward": self.forward.to_dict(), "tolerance": self.tolerance}
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"model_type": "BisectionInverse", "forward": forward.to_dict(), "tolerance"}``."""
+        return {"model_type": "BisectionInverse", **self._fields()}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "BisectionInverse":
+        """Rebuild from :meth:`to_dict` output."""
+        if not isinstance(d, dict) or d.get("model_type") != "BisectionInverse":
+            raise ValidationError("d of BisectionInverse.from_dict must be a dict with "
+                                  f"model_type 'BisectionInverse'; got {d!r:.80}")
+        fwd = d.get("forward")
+        kind = fwd.get("model_type") if isinstance(fwd, dict) else None
+        types = _forward_types()
+        if kind not in types:
+            raise ValidationError(f"forward.model_type of BisectionInverse.from_dict must be one "
+                                  f"of {sorted(types)}; got {kind!r}")
+        return cls(types[kind].from_dict(fwd), tolerance=d.get("tolerance"))
+
+    def inverse(self) -> KernelModel:
+        """The forward model."""
+        return self.forward
+
+    def __repr__(self) -> str:
+        return f"BisectionInverse({self.forward!r}, tolerance={self.tolerance:.3g})"
