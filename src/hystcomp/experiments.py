@@ -13,7 +13,7 @@ from .datasets import Dataset
 from .identification import FitResult, fit_inverse_pi
 from .signals import Signal, time_axis
 
-__all__ = ["identification_excitation", "record", "identify_inverse"]
+__all__ = ["identification_excitation", "hysteresis_excitation", "record", "identify_inverse"]
 
 
 def identification_excitation(input_range: tuple[float, float], sample_time: float, *,
@@ -42,6 +42,65 @@ def identification_excitation(input_range: tuple[float, float], sample_time: flo
     else:
         env = np.ones_like(t)
     return Signal(t, lo + (hi - lo) * env * 0.5 * (1.0 - np.cos(2 * np.pi * cycles)))
+
+
+def hysteresis_excitation(input_range: tuple[float, float], sample_time: float, *,
+                          lag_time: float, loop_error: float = 1e-3, loops: int = 10,
+                          floor: float = 0.1) -> Signal:
+    """A slow excitation of decaying one-sided loops, for identifying rate-independent models.
+
+    .. math::
+
+        u(t) = u_{\min} + (u_{\max} - u_{\min})\,a_j\,\frac{1 - \cos 2\pi f t}{2},
+        \qquad f = \frac{\varepsilon}{2\pi\,\tau},\qquad
+        a_j = 1 - (1 - a_{\min})\frac{j}{L - 1}\ \text{in loop } j = 0..L-1
+
+    Why slow: a lag of time constant :math:`\tau` between the input and the hysteresis (coil
+    inductance, eddy currents) or after it (mechanics, sensor) shifts a sinusoid of frequency
+    :math:`f` by the phase :math:`\omega\tau`; traced against the input, the output then opens
+    a loop of width :math:`\approx \omega\tau` of the range even without any hysteresis
+    (first-order lag; a well-damped second-order mode of natural frequency
+    :math:`\omega_n` and damping :math:`\zeta` acts like :math:`\tau = 2\zeta/\omega_n`). A
+    rate-independent model fitted to such data takes that width for hysteresis and keeps it at
+    every rate. Choosing :math:`f = \varepsilon/(2\pi\tau)` bounds the dynamic width by
+    ``loop_error`` :math:`= \varepsilon` of the range. Why decaying: each loop reverses at a
+    different maximum :math:`a_j`, so the descending branches from many turning points are seen
+    (first-order reversal curves, which determine a Preisach/KP density on
+    :math:`\alpha \le` the largest maximum) and every play threshold up to half the range
+    is crossed. Loops start and end at :math:`u_{\min}` (an MSMA element is reset there).
+
+    Parameters
+    ----------
+    input_range : (float, float)
+    sample_time : float
+    lag_time : float
+        :math:`\tau`: the sum of the lags the plant adds around its hysteresis (s), e.g. coil
+        time constant + :math:`2\zeta/\omega_n` of the mechanics, from a step response.
+    loop_error : float, default 1e-3
+        :math:`\varepsilon`, the tolerated dynamic loop width (fraction of the range).
+    loops : int, default 10
+        :math:`L`.
+    floor : float, default 0.1
+        :math:`a_{\min}`, amplitude of the last loop (fraction of the range).
+
+    Notes
+    -----
+    The record is long (``loops / f`` seconds) and slow: the models are rate independent, so it
+    may be decimated before fitting (keep every m-th sample) as long as the turning points stay
+    sampled finely.
+    """
+    owner = "hysteresis_excitation"
+    lo, hi = (as_float(v, "input_range", owner) for v in input_range)
+    tau = as_float(lag_time, "lag_time", owner, low=0.0, low_open=True)
+    eps = as_float(loop_error, "loop_error", owner, low=0.0, high=1.0, low_open=True)
+    n_loops = as_int(loops, "loops", owner, low=1)
+    fl = as_float(floor, "floor", owner, low=0.0, high=1.0)
+    f = eps / (2 * np.pi * tau)
+    t = time_axis(sample_time, n_loops / f, owner)
+    cycles = t * f
+    j = np.minimum(np.floor(cycles), n_loops - 1)
+    amp = 1.0 - (1.0 - fl) * j / max(n_loops - 1, 1)
+    return Signal(t, lo + (hi - lo) * amp * 0.5 * (1.0 - np.cos(2 * np.pi * cycles)))
 
 
 def record(plant, u: Signal) -> Dataset:

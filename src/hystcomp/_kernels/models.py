@@ -192,3 +192,14 @@ def relay_states_run(u, alpha, beta, low, high, state, out):
             elif uk <= beta[i]:
                 state[i] = 0.0
             out[k, i] = state[i]
+
+
+@nb.njit(cache=True)
+def generalized_play_bank_run(gl, gu, r, state, out):
+    """out[k, i] = S_{r_i}(k) = max(gl[k] - r_i, min(gu[k] + r_i, S_{r_i}(k-1))), the
+    generalized plays of :func:`generalized_pi_step` on precomputed envelope values."""
+    for k in range(gl.size):
+        for i in range(r.size):
+            s = max(gl[k] - r[i], min(gu[k] + r[i], state[i]))
+            state[i] = s
+            out[k, i] = s

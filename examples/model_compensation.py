@@ -1,0 +1,295 @@
+"""The issue-11 figures: the best hystcomp model family against the paper's method and the floor.
+
+Run ``PYTHONPATH=src python examples/model_compensation.py [--quick] [--json PATH]``. Every
+figure is printed beside its baseline (the paper's method, or the classical PI) and its floor
+(benchmark-only oracle) from the same run, with fixed seeds:
+
+* MSMA (default :class:`~hystcomp.plants.MSMAActuator`): open loop, hybrid, hybrid with the
+  paper's 0.02 mm interference; error rate against the measured output and against the true
+  (noise-free) displacement. Compensators: the paper's 2000-stop-operator inverse
+  (``reproduce.setup.identify``, its own excitation), the selected model family's exact
+  inverse, and the oracle (THEORY.md section 14: bisection on a copy of the plant's own
+  hysteresis state, then the full plant; it reads the plant's internal state, so it is a
+  yardstick, never a controller).
+* Asymmetric Bouc-Wen plant, open loop: classical monotone PI inverse vs the selected model.
+* Shared piezo record (``/work/shared/data``): free-run validation NRMSE of every family
+  against the monotone classical PI, fitted on the first part of the record.
+
+The models only ever see plant input/output records.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hystcomp._kernels import models as _km
+from hystcomp._kernels import plants as _kp
+from hystcomp.datasets import load_csv
+from hystcomp.experiments import hysteresis_excitation, record
+from hystcomp.identification import fit_pi
+from hystcomp.identification.selection import select_model
+from hystcomp.metrics import error_rate_percent
+from hystcomp.plants import BoucWenPlant, MSMAActuator
+from hystcomp.reproduce.config import default_config
+from hystcomp.reproduce.setup import identify as paper_identify
+from hystcomp.reproduce.setup import make_interference, make_reference
+from hystcomp.simulate import simulate
+
+PIEZO = Path("/work/shared/data/piezo-150V-1Hz.csv")
+
+
+class FeedforwardPI:
+    """u(k) = sat(ff(k) + kp e(k) + ki Ts sum e) with a precomputed open-loop feedforward ``ff``.
+
+    ``gains=None`` is the open loop. The feedforward is open loop in r, so precomputing it over
+    the reference equals computing it sample by sample. Conditional anti-windup on the total
+    command: the integral does not grow while ``u`` is saturated in the error's direction (at
+    the MSMA's lower input limit the output sits in its dead zone and cannot follow a
+    reference at 0 mm plus sensor noise).
+    """
+
+    def __init__(self, ff, gains, u_range, sample_time: float) -> None:
+        self.ff, self.gains, self.u_range, self.ts = ff, gains, u_range, sample_time
+        self.reset()
+
+    def reset(self) -> None:
+        self.k, self.integral = 0, 0.0
+
+    def _feedforward(self, r: float) -> float:
+        return float(self.ff[self.k])
+
+    def step(self, r: float, y: float) -> float:
+        ff = self._feedforward(r)
+        self.k += 1
+        if self.gains is None:
+            return min(self.u_range[1], max(self.u_range[0], ff))
+        kp, ki = self.gains
+        e = r - y
+        trial = self.integral + ki * self.ts * e
+        u = ff + kp * e + trial
+        lo, hi = self.u_range
+        if (u > hi and e > 0) or (u < lo and e < 0):
+            u = ff + kp * e + self.integral
+        else:
+            self.integral = trial
+        return min(hi, max(lo, u))
+
+
+class InverseLoop:
+    """u(k) = H^-1[r(k) + v(k)], v = kp e + ki Ts sum e: feedback through the streaming inverse.
+
+    The inverse linearises the plant (unit gain from its input to the output, up to the
+    dynamics and the model error), so the PI gains are in output units (kp dimensionless, ki in
+    1/s) and hold over the whole loop; a feedforward-plus-PID in input units instead sees the
+    plant's slope, which is zero in the MSMA's onset dead zone (the integral winds up there and
+    overshoots when the element starts to move). The integral is frozen while the inverse sits
+    at an end of its input range in the error's direction. ``gains=None`` is the open loop.
+    """
+
+    def __init__(self, inverse, state, gains, u_range, sample_time: float) -> None:
+        self.inverse, self.state0, self.gains = inverse, state, gains
+        self.u_range, self.ts = u_range, sample_time
+        self.reset()
+
+    def reset(self) -> None:
+        self.state, self.integral = self.state0.copy(), 0.0
+
+    def _solve(self, target: float) -> float:
+        u, self.state = self.inverse.step(target, self.state)
+        return u
+
+    def step(self, r: float, y: float) -> float:
+        if self.gains is None:
+            return self._solve(r)
+        kp, ki = self.gains
+        e = r - y
+        trial = self.integral + ki * self.ts * e
+        saved = self.state
+        u = self._solve(r + kp * e + trial)
+        lo, hi = self.u_range
+        if (u >= hi and e > 0) or (u <= lo and e < 0):
+            self.state = saved
+            u = self._solve(r + kp * e + self.integral)
+        else:
+            self.integral = trial
+        return u
+
+
+class OracleInverseLoop(InverseLoop):
+    """The floor with the structure of :class:`InverseLoop`: H^-1 by bisection on a copy of the
+    plant's own hysteresis state (benchmark only)."""
+
+    def __init__(self, plant, gains, sample_time: float) -> None:
+        hk = plant.hysteresis.kernel()
+        self.plant, self.n = plant, hk.initial_state.size
+        lo, hi = plant.input_range
+        self.params = (hk.step, hk.params, self.n, lo, hi, 1e-12 * (hi - lo))
+        super().__init__(None, np.zeros(0), gains, plant.input_range, sample_time)
+
+    def reset(self) -> None:
+        super().reset()
+        self.u_prev = self.plant.input_range[0]
+
+    def _solve(self, target: float) -> float:
+        state = np.concatenate((self.plant.state[:self.n], [self.u_prev]))
+        return _km.bisection_inverse_step(target, self.params, state)
+
+    def step(self, r: float, y: float) -> float:
+        self.u_prev = super().step(r, y)
+        return self.u_prev
+
+
+def _true_output(plant_factory, u: np.ndarray) -> np.ndarray:
+    """The plant's noise-free output for the applied input (the same plant without noise);
+    an output interference is added by the caller (it displaces the actuator, noise does not)."""
+    return plant_factory(0.0).simulate(u)
+
+
+def _scenario(plant_factory, controller, r, ts, disturbance=None) -> dict:
+    plant = plant_factory(None)
+    if isinstance(controller, OracleInverseLoop):
+        controller.plant = plant
+    res = simulate(plant, controller, r, disturbance, sample_time=ts, engine="python")
+    true_y = _true_output(plant_factory, res.u) + res.output_disturbance
+    return {"measured": error_rate_percent(res.e, r), "true": error_rate_percent(r - true_y, r)}
+
+
+def msma_study(quick: bool, seed: int = 2016, gains=(0.3, 200.0),
+               paper_gains=(0.3, 200.0)) -> dict:
+    """MSMA open loop / hybrid / hybrid + interference for paper | best model | oracle."""
+    cfg = default_config()
+    ts = cfg["plant"]["sample_time"]
+    if quick:
+        cfg["identification"]["n_operators"] = 200
+    ref = make_reference(cfg).values
+    interference = make_interference(cfg, seed + 1)
+
+    def plant_factory(noise):
+        return MSMAActuator(sample_time=ts, noise_rms=cfg["plant"]["noise_rms"]
+                            if noise is None else noise, seed=seed)
+
+    # paper's method, its own excitation and fit
+    t0 = time.perf_counter()
+    _, paper_fit = paper_identify(cfg, plant_factory(None))
+    paper_seconds = time.perf_counter() - t0
+    # hystcomp: slow decaying loops (coil 1 ms + mechanics 2*0.7/(2 pi 400 Hz))
+    plant = plant_factory(None)
+    lag = 1e-3 + 2 * 0.7 / (2 * np.pi * 400.0)
+    ex = hysteresis_excitation(plant.input_range, ts, lag_time=lag,
+                               loop_error=4e-3 if quick else 1e-3, loops=8 if quick else 12)
+    data = record(plant, ex)
+    step = max(1, data.u.size // (20_000 if quick else 60_000))
+    u_id, y_id = data.u[::step], data.y[::step]
+    t0 = time.perf_counter()
+    sel = select_model(u_id, y_id, candidates=("kp",) if quick else ("mpi", "gpi", "kp"),
+                       options={"kp": {"n_levels": 24 if quick else 32}})
+    best_seconds = time.perf_counter() - t0
+    best = sel.model
+    inv = best.inverse()
+    ff_paper = paper_fit.model(ref)
+    out = {"selection": sel.table, "best": sel.best, "identification_samples": int(u_id.size),
+           "fit_seconds": {"paper": paper_seconds, "best": best_seconds}}
+    out["gains"] = {"paper": list(paper_gains), "best_and_oracle": list(gains)}
+    for name, dist in (("open_loop", None), ("hybrid", None),
+                       ("hybrid_disturbed", interference)):
+        closed = name != "open_loop"
+        controllers = {
+            "paper": FeedforwardPI(ff_paper, paper_gains if closed else None,
+                                   plant.input_range, ts),
+            "best": InverseLoop(inv, best.inverse_state(), gains if closed else None,
+                                plant.input_range, ts),
+            "oracle": OracleInverseLoop(plant_factory(None), gains if closed else None, ts)}
+        out[name] = {label: _scenario(plant_factory, ctl, ref, ts, dist)
+                     for label, ctl in controllers.items()}
+    return out
+
+
+def bouc_wen_study(quick: bool) -> dict:
+    """Asymmetric Bouc-Wen plant, open loop: classical PI inverse | best model | oracle."""
+    def factory(noise):
+        return BoucWenPlant(d=1.0, alpha=0.6, beta=1.0, gamma=0.6, n=1.0, substeps=4,
+                            input_range=(0.0, 2.0))
+
+    plant = factory(None)
+    ts = 1e-3
+    t = np.arange(4000 if quick else 12_000) * ts
+    u_id = 1.0 - np.cos(2 * np.pi * 2.0 * t) * np.clip(1.0 - t / t[-1], 0.1, 1.0)
+    y_id = plant.simulate(u_id)
+    y_lo, y_hi = np.quantile(y_id, [0.05, 0.95])
+    r = 0.5 * (y_lo + y_hi) - 0.5 * (y_hi - y_lo) * np.cos(2 * np.pi * 1.0 * t[:2000])
+    pi = fit_pi(u_id, y_id, n_operators=20, monotone=True).model
+    sel = select_model(u_id, y_id, candidates=("mpi", "gpi", "kp"))
+    best = sel.model
+    res = {"selection": sel.table, "best_model": sel.best}
+    for label, model in (("classical_pi", pi), ("best", best)):
+        ff, _ = model.inverse().run(r, model.inverse_state())
+        res[label] = error_rate_percent(r - factory(None).simulate(ff), r)
+    res["uncompensated"] = error_rate_percent(
+        r - factory(None).simulate(np.interp(r, [r.min(), r.max()], [0.0, 2.0])), r)
+    k = plant.kernel()
+    params = (k.step, k.params, k.initial_state.size, 0.0, 2.0, 1e-12)
+    u = np.empty(r.size)
+    _kp.simulate_kernel(_km.bisection_inverse_step, params,
+                        np.concatenate((k.initial_state, [0.0])), r, u)
+    res["oracle"] = error_rate_percent(r - factory(None).simulate(u), r)
+    return res
+
+
+def piezo_study(quick: bool) -> dict | None:
+    """Free-run cross-validation on the shared piezo record: every family vs classical PI."""
+    if not PIEZO.exists():
+        return None
+    ds = load_csv(PIEZO, t=1, u=3, y=2, header=False)
+    step = 10 if quick else 2
+    u, y = ds.u[::step], ds.y[::step]
+    sel = select_model(u, y, candidates=("pi", "mpi", "gpi", "kp", "preisach"),
+                       train_fraction=0.6)
+    pi_row = next(r for r in sel.table if r["name"] == "pi")
+    return {"selection": sel.table, "best": sel.best,
+            "ratio_to_pi": sel.table[0]["validation_nrmse_percent"]
+            / pi_row["validation_nrmse_percent"]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="reduced settings (the tests')")
+    ap.add_argument("--json", type=Path, help="also write the figures as JSON here")
+    ap.add_argument("--gains", type=float, nargs=2, default=(0.3, 200.0),
+                    help="MSMA hybrid PI gains kp [T/mm], ki [T/(mm s)] (default: the "
+                         "reproduction's hand-tuned 0.3, 200)")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    results = {"msma": msma_study(args.quick, gains=tuple(args.gains)),
+               "bouc_wen": bouc_wen_study(args.quick), "piezo": piezo_study(args.quick)}
+    results["seconds"] = time.perf_counter() - t0
+    m = results["msma"]
+    print(f"MSMA best family: {m['best']} (validation table below)")
+    for row in m["selection"]:
+        print(f"  {row['name']:<9} valid NRMSE {row['validation_nrmse_percent']:.4f} %")
+    print(f"{'MSMA error rate %':<22}{'paper method':>22}{'best model':>22}{'oracle floor':>22}")
+    for name in ("open_loop", "hybrid", "hybrid_disturbed"):
+        cells = "".join(f"{m[name][c]['measured']:>10.3f} /{m[name][c]['true']:>9.3f}  "
+                        for c in ("paper", "best", "oracle"))
+        print(f"{name:<22}{cells}   (measured / true)")
+    b = results["bouc_wen"]
+    print(f"Bouc-Wen open loop %: uncompensated {b['uncompensated']:.3f}, classical PI "
+          f"{b['classical_pi']:.3f}, best ({b['best_model']}) {b['best']:.3f}, oracle {b['oracle']:.3f}")
+    p = results["piezo"]
+    if p is not None:
+        print("piezo free-run validation NRMSE %: " + ", ".join(
+            f"{r['name']} {r['validation_nrmse_percent']:.3f}" for r in p["selection"])
+            + f"; best / classical PI = {p['ratio_to_pi']:.3f}")
+    print(f"total {results['seconds']:.1f} s")
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=2, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,159 @@
+"""Model selection by free-run validation on held-back data.
+
+Each candidate family is fitted on the leading ``train_fraction`` of the record; its model is
+then run *free* (from its rest state, on the measured input only) over the whole record, and the
+candidates are ranked by the NRMSE of that prediction over the held-back samples (percent of the
+output range there). Equation-error or one-step-ahead scores would favour models that lean on
+measured outputs; free-run prediction is what a compensator relies on.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_float, as_signal, check_same_length
+from ..errors import ValidationError
+from ..metrics import fit_metrics
+from .families import fit_generalized_pi, fit_kp, fit_modified_pi, fit_preisach
+from .fit import FitResult, fit_pi
+
+__all__ = ["CANDIDATES", "MIN_TRAIN_SAMPLES", "MIN_VALIDATION_SAMPLES", "ModelSelection",
+           "select_model"]
+
+#: The forward families and their fit functions (the names ``hystcomp identify --model`` takes).
+CANDIDATES: dict[str, Callable[..., FitResult]] = {
+    "pi": lambda u, y, **kw: fit_pi(u, y, monotone=True, **kw),
+    "mpi": fit_modified_pi,
+    "gpi": fit_generalized_pi,
+    "kp": fit_kp,
+    "preisach": fit_preisach,
+}
+
+#: Smallest training window: a few hundred samples per reversal-rich loop.
+MIN_TRAIN_SAMPLES = 200
+#: Smallest validation window.
+MIN_VALIDATION_SAMPLES = 100
+
+
+@dataclass(frozen=True)
+class ModelSelection:
+    """Result of :func:`select_model`.
+
+    Attributes
+    ----------
+    best : str
+        Name of the candidate with the smallest validation NRMSE.
+    fits : dict[str, FitResult]
+        Every candidate's fit on the training window.
+    table : list[dict]
+        One row per candidate, best first: ``name``, ``train_nrmse_percent``,
+        ``validation_nrmse_percent``, ``validation_max_abs_error``, ``fit_seconds``.
+    split : int
+        First held-back sample.
+    """
+
+    best: str
+    fits: dict[str, FitResult]
+    table: list[dict[str, Any]]
+    split: int
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def model(self):
+        """The selected model."""
+        return self.fits[self.best].model
+
+    def format_table(self, unit: str = "") -> str:
+        """The table as aligned text."""
+        lines = [f"{'model':<10}{'train NRMSE %':>15}{'valid NRMSE %':>15}"
+                 f"{'valid max|e|':>15}{'fit s':>8}"]
+        for row in self.table:
+            mark = "  <- best" if row["name"] == self.best else ""
+            lines.append(f"{row['name']:<10}{row['train_nrmse_percent']:>15.4f}"
+                         f"{row['validation_nrmse_percent']:>15.4f}"
+                         f"{row['validation_max_abs_error']:>12.4g} {unit:<2}"
+                         f"{row['fit_seconds']:>8.2f}{mark}")
+        return "\n".join(lines)
+
+
+def select_model(u, y, *, candidates: Sequence[str] = ("pi", "mpi", "gpi", "kp", "preisach"),
+                 train_fraction: float = 0.7, options: dict[str, dict] | None = None,
+                 input_unit: str = "", output_unit: str = "") -> ModelSelection:
+    """Fit ``candidates`` on a training window and pick the best free-run validation NRMSE.
+
+    Parameters
+    ----------
+    u, y : array_like, shape (N,)
+        Actuator input and measured output.
+    candidates : sequence of str
+        Names from :data:`CANDIDATES`.
+    train_fraction : float in (0, 1), default 0.7
+        Samples ``k < split = round(train_fraction * N)`` train; the rest validate.
+    options : dict, optional
+        Per-candidate keyword arguments of its fit function, e.g. ``{"kp": {"n_levels": 30}}``.
+    input_unit, output_unit : str
+
+    Returns
+    -------
+    ModelSelection
+
+    Raises
+    ------
+    ValidationError
+        Unknown candidate, or fewer than :data:`MIN_TRAIN_SAMPLES` training or
+        :data:`MIN_VALIDATION_SAMPLES` validation samples (the message says how many samples
+        the record needs at this ``train_fraction``), or a validation window where the output
+        is constant.
+    """
+    owner = "select_model"
+    us = as_signal(u, "u", owner)
+    ys = as_signal(y, "y", owner)
+    check_same_length(us, "u", ys, "y", owner)
+    frac = as_float(train_fraction, "train_fraction", owner, low=0.0, high=1.0, low_open=True,
+                    high_open=True)
+    names = list(candidates)
+    if not names:
+        raise ValidationError(f"candidates of {owner} must not be empty; choose from "
+                              f"{sorted(CANDIDATES)}")
+    unknown = [c for c in names if c not in CANDIDATES]
+    if unknown:
+        raise ValidationError(f"candidates of {owner} must be among {sorted(CANDIDATES)}; got "
+                              f"{unknown[0]!r}")
+    opts = dict(options or {})
+    extra = [k for k in opts if k not in names]
+    if extra:
+        raise ValidationError(f"options of {owner} must name candidates in {names}; got "
+                              f"{extra[0]!r}")
+    n = us.size
+    split = int(round(frac * n))
+    needed = max(math.ceil(MIN_TRAIN_SAMPLES / frac),
+                 math.ceil(MIN_VALIDATION_SAMPLES / (1.0 - frac)))
+    if split < MIN_TRAIN_SAMPLES or n - split < MIN_VALIDATION_SAMPLES:
+        raise ValidationError(
+            f"u and y of {owner} are too short: model selection needs at least "
+            f"{MIN_TRAIN_SAMPLES} training and {MIN_VALIDATION_SAMPLES} validation samples, i.e. "
+            f"at least {needed} samples at train_fraction={frac:g}; got {n}")
+    if not np.ptp(ys[split:]) > 0:
+        raise ValidationError(f"y of {owner} is constant over the validation window "
+                              f"(samples {split}..{n - 1}); nothing to validate against")
+    fits, table = {}, []
+    for name in names:
+        t0 = time.perf_counter()
+        res = CANDIDATES[name](us, ys, stop=split, input_unit=input_unit,
+                               output_unit=output_unit, **opts.get(name, {}))
+        seconds = time.perf_counter() - t0
+        val = fit_metrics(ys, res.model(us), start=split)
+        fits[name] = res
+        table.append({"name": name, "train_nrmse_percent": res.metrics["nrmse_percent"],
+                      "validation_nrmse_percent": val["nrmse_percent"],
+                      "validation_max_abs_error": val["max_abs_error"],
+                      "fit_seconds": seconds})
+    table.sort(key=lambda row: row["validation_nrmse_percent"])
+    return ModelSelection(table[0]["name"], fits, table, split,
+                          {"train_fraction": frac, "candidates": names, "options": opts})
