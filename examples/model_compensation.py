@@ -160,9 +160,15 @@ def _scenario(plant_factory, controller, r, ts, disturbance=None) -> dict:
     return {"measured": error_rate_percent(res.e, r), "true": error_rate_percent(r - true_y, r)}
 
 
-def msma_study(quick: bool, seed: int = 2016, gains=(0.3, 200.0),
-               paper_gains=(0.3, 200.0)) -> dict:
-    """MSMA open loop / hybrid / hybrid + interference for paper | best model | oracle."""
+def msma_study(quick: bool, seed: int = 2016, gains=(0.0, 300.0), paper_gains=(0.3, 200.0),
+               scenarios=("open_loop", "hybrid", "hybrid_disturbed"), n_levels=36) -> dict:
+    """MSMA open loop / hybrid / hybrid + interference for paper | best model | oracle.
+
+    The paper's hybrid keeps the reproduction's hand-tuned gains (kp 0.3 T/mm, ki 200 T/(mm s))
+    on feedforward + PI; the best model and the oracle use :class:`InverseLoop` with output-unit
+    gains ``gains`` (kp, ki in 1/s). ``n_levels`` is the KP grid (36 cell-centred levels: not a
+    divisor-related grid of the simulator's 40 node levels, so no hysteron coincides).
+    """
     cfg = default_config()
     ts = cfg["plant"]["sample_time"]
     if quick:
@@ -182,13 +188,13 @@ def msma_study(quick: bool, seed: int = 2016, gains=(0.3, 200.0),
     plant = plant_factory(None)
     lag = 1e-3 + 2 * 0.7 / (2 * np.pi * 400.0)
     ex = hysteresis_excitation(plant.input_range, ts, lag_time=lag,
-                               loop_error=4e-3 if quick else 1e-3, loops=8 if quick else 12)
+                               loop_error=2e-3 if quick else 1e-3, loops=8 if quick else 12)
     data = record(plant, ex)
-    step = max(1, data.u.size // (20_000 if quick else 60_000))
+    step = max(1, data.u.size // (20_000 if quick else 40_000))
     u_id, y_id = data.u[::step], data.y[::step]
     t0 = time.perf_counter()
     sel = select_model(u_id, y_id, candidates=("kp",) if quick else ("mpi", "gpi", "kp"),
-                       options={"kp": {"n_levels": 24 if quick else 32}})
+                       options={"kp": {"n_levels": n_levels}})
     best_seconds = time.perf_counter() - t0
     best = sel.model
     inv = best.inverse()
@@ -196,8 +202,8 @@ def msma_study(quick: bool, seed: int = 2016, gains=(0.3, 200.0),
     out = {"selection": sel.table, "best": sel.best, "identification_samples": int(u_id.size),
            "fit_seconds": {"paper": paper_seconds, "best": best_seconds}}
     out["gains"] = {"paper": list(paper_gains), "best_and_oracle": list(gains)}
-    for name, dist in (("open_loop", None), ("hybrid", None),
-                       ("hybrid_disturbed", interference)):
+    for name in scenarios:
+        dist = interference if name == "hybrid_disturbed" else None
         closed = name != "open_loop"
         controllers = {
             "paper": FeedforwardPI(ff_paper, paper_gains if closed else None,
@@ -227,17 +233,31 @@ def bouc_wen_study(quick: bool) -> dict:
     sel = select_model(u_id, y_id, candidates=("mpi", "gpi", "kp"))
     best = sel.model
     res = {"selection": sel.table, "best_model": sel.best}
+    # Bouc-Wen has no rest state on its loops (the virgin curve from h = 0 is never revisited):
+    # the plant is first cycled through one period of the excitation, which the compensator
+    # applied itself, so it starts its model from the state that input reaches.
+    prime = u_id[:int(round(0.5 / ts))]
+
+    def primed():
+        p = factory(None)
+        p.simulate(prime)
+        return p
+
     for label, model in (("classical_pi", pi), ("best", best)):
-        ff, _ = model.inverse().run(r, model.inverse_state())
-        res[label] = error_rate_percent(r - factory(None).simulate(ff), r)
+        _, s = model.run(prime)
+        state = (model.inverse_state(s, last_input=float(prime[-1]))
+                 if hasattr(model, "input_range") else model.inverse_state(s))
+        ff, _ = model.inverse().run(r, state)
+        res[label] = error_rate_percent(r - primed().simulate(ff), r)
     res["uncompensated"] = error_rate_percent(
-        r - factory(None).simulate(np.interp(r, [r.min(), r.max()], [0.0, 2.0])), r)
-    k = plant.kernel()
+        r - primed().simulate(np.interp(r, [r.min(), r.max()], [0.0, 2.0])), r)
+    p = primed()
+    k = p.kernel()
     params = (k.step, k.params, k.initial_state.size, 0.0, 2.0, 1e-12)
     u = np.empty(r.size)
     _kp.simulate_kernel(_km.bisection_inverse_step, params,
-                        np.concatenate((k.initial_state, [0.0])), r, u)
-    res["oracle"] = error_rate_percent(r - factory(None).simulate(u), r)
+                        np.concatenate((p.state, [float(prime[-1])])), r, u)
+    res["oracle"] = error_rate_percent(r - p.simulate(u), r)
     return res
 
 
@@ -260,9 +280,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="reduced settings (the tests')")
     ap.add_argument("--json", type=Path, help="also write the figures as JSON here")
-    ap.add_argument("--gains", type=float, nargs=2, default=(0.3, 200.0),
-                    help="MSMA hybrid PI gains kp [T/mm], ki [T/(mm s)] (default: the "
-                         "reproduction's hand-tuned 0.3, 200)")
+    ap.add_argument("--gains", type=float, nargs=2, default=(0.0, 300.0),
+                    help="PI gains of the best model's and the oracle's inverse loop, in output "
+                         "units: kp [-], ki [1/s] (default 0, 300)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     results = {"msma": msma_study(args.quick, gains=tuple(args.gains)),

@@ -132,30 +132,34 @@ def _weights_from_slopes(W: np.ndarray, m: int) -> np.ndarray:
     return w
 
 
-def fit_modified_pi(u, y, *, n_plays: int = 12, n_dead_zones: int = 4, thresholds=None,
+def fit_modified_pi(u, y, *, n_plays: int = 16, n_dead_zones: int = 8, thresholds=None,
                     min_slope: float = 1e-3, start: int = 0, stop: int | None = None,
                     input_unit: str = "", output_unit: str = "") -> FitResult:
     """Fit a :class:`~hystcomp.models.ModifiedPIModel` :math:`y = S[\\Gamma[u]] + c`.
 
-    With :math:`c` the mid-range of ``y``, :math:`\\tilde y = y - c`, inverse dead-zone
-    thresholds :math:`d'_{\\pm j} = \\pm j/(m+1)\\cdot\\tfrac12\\mathrm{range}(y)` and
-    :math:`w'_0 = 1` (the scale of :math:`\\Gamma` is free otherwise, THEORY.md section 9), the
-    equation error
+    With :math:`c` the mid-range of ``y``, :math:`\\tilde y = y - c` and inverse dead-zone
+    thresholds :math:`d'_{\\pm j} = \\pm j/(m+1)\\cdot\\tfrac12\\mathrm{range}(y)`, the
+    equation error (THEORY.md section 9)
 
     .. math:: e(k) = p_0 u(k) + \\sum_i p_i F_{r_i}[u](k) + g
-              - \\tilde y(k) - \\sum_{j \\ne 0} w'_j Z_{d'_j}(\\tilde y(k))
+              - \\sum_{j} w'_j Z_{d'_j}(\\tilde y(k))
 
-    is linear in :math:`(p_0, p, g, w')`. Writing :math:`w'` through the outward slopes
-    :math:`W'_j` of :math:`S^{-1}` turns the invertibility constraints into bounds:
+    is linear in :math:`(p_0, p, g, w')`. It is written in the outward slopes :math:`W'_j` of
+    :math:`S^{-1}` (summation by parts), so that the invertibility constraints are bounds:
     :math:`p_0 \\ge \\varepsilon\\,\\mathrm{range}(y)/\\mathrm{range}(u)`, :math:`p_i \\ge 0`,
-    :math:`W'_j \\ge \\varepsilon`. Then :math:`S = (S^{-1})^{-1}` by the involution formulas.
+    :math:`W'_j \\ge \\varepsilon`. The model is invariant under :math:`\\Gamma \\to a\\Gamma`,
+    :math:`S(v) \\to S(v/a)` and e scales with the parameters, so one scale is fixed: instead of
+    :math:`w'_0 = 1` (which leaves the outer slopes free to shrink towards a zero error), a
+    heavily weighted row makes :math:`S^{-1}` map the output range onto an interval of the same
+    length, :math:`S^{-1}(y_{max} - c) - S^{-1}(y_{min} - c) = y_{max} - y_{min}`. Then
+    :math:`S = (S^{-1})^{-1}` by the involution formulas.
 
     Parameters
     ----------
     u, y : array_like, shape (N,)
-    n_plays : int, default 12
+    n_plays : int, default 16
         Play operators of :math:`\\Gamma` (grid :func:`threshold_grid` of ``u``).
-    n_dead_zones : int, default 4
+    n_dead_zones : int, default 8
         Dead zones per side of :math:`S^{-1}` (``2 m + 1`` in all, with :math:`Z_0`).
     thresholds : array_like, optional
         Explicit play thresholds.

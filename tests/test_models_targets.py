@@ -1,0 +1,46 @@
+"""Issue-11 targets on reduced settings, through ``examples/model_compensation.py``.
+
+Each figure is compared with the baseline measured in the same call; the oracle floor is the
+benchmark-only exact inverse of the simulator's own hysteresis.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+_SCRIPT = Path(__file__).resolve().parents[1] / "examples" / "model_compensation.py"
+
+
+@pytest.fixture(scope="module")
+def study():
+    spec = importlib.util.spec_from_file_location("model_compensation", _SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_msma_open_loop_with_the_identified_kp_inverse(study):
+    res = study.msma_study(quick=True, scenarios=("open_loop",))
+    row = res["open_loop"]
+    assert res["best"] == "kp"
+    assert row["best"]["measured"] <= 1.0
+    # far below the paper's method, above the oracle floor (which reads the plant's state)
+    assert row["best"]["measured"] < 0.2 * row["paper"]["measured"]
+    assert row["oracle"]["true"] <= row["best"]["true"]
+
+
+def test_asymmetric_bouc_wen_open_loop(study):
+    res = study.bouc_wen_study(quick=True)
+    assert res["best"] <= 3.0
+    assert res["best"] < res["uncompensated"] / 5
+    assert res["oracle"] < 1e-6  # the exact inverse of a static plant
+
+
+def test_piezo_free_run_validation_beats_the_classical_pi(study, shared_data):
+    res = study.piezo_study(quick=True)
+    assert res["ratio_to_pi"] <= 0.8
+    assert np.isfinite(res["selection"][0]["validation_nrmse_percent"])
