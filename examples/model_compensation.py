@@ -160,6 +160,14 @@ def _scenario(plant_factory, controller, r, ts, disturbance=None) -> dict:
     return {"measured": error_rate_percent(res.e, r), "true": error_rate_percent(r - true_y, r)}
 
 
+def _open_loop(plant_factory, u: np.ndarray, r: np.ndarray) -> dict:
+    """An open-loop command applied at once: the same numbers as stepping it through
+    ``simulate`` (the plant draws its noise sample by sample or at once alike)."""
+    y = plant_factory(None).simulate(u)
+    return {"measured": error_rate_percent(r - y, r),
+            "true": error_rate_percent(r - _true_output(plant_factory, u), r)}
+
+
 def msma_study(quick: bool, seed: int = 2016, gains=(0.0, 300.0), paper_gains=(0.3, 200.0),
                scenarios=("open_loop", "hybrid", "hybrid_disturbed"), n_levels=36) -> dict:
     """MSMA open loop / hybrid / hybrid + interference for paper | best model | oracle.
@@ -204,13 +212,18 @@ def msma_study(quick: bool, seed: int = 2016, gains=(0.0, 300.0), paper_gains=(0
     out["gains"] = {"paper": list(paper_gains), "best_and_oracle": list(gains)}
     for name in scenarios:
         dist = interference if name == "hybrid_disturbed" else None
-        closed = name != "open_loop"
+        if name == "open_loop":  # commands independent of y: applied at once (see _open_loop)
+            out[name] = {"paper": _open_loop(plant_factory, ff_paper, ref),
+                         "best": _open_loop(plant_factory,
+                                            inv.run(ref, best.inverse_state())[0], ref),
+                         "oracle": _scenario(plant_factory,
+                                             OracleInverseLoop(plant_factory(None), None, ts),
+                                             ref, ts)}
+            continue
         controllers = {
-            "paper": FeedforwardPI(ff_paper, paper_gains if closed else None,
-                                   plant.input_range, ts),
-            "best": InverseLoop(inv, best.inverse_state(), gains if closed else None,
-                                plant.input_range, ts),
-            "oracle": OracleInverseLoop(plant_factory(None), gains if closed else None, ts)}
+            "paper": FeedforwardPI(ff_paper, paper_gains, plant.input_range, ts),
+            "best": InverseLoop(inv, best.inverse_state(), gains, plant.input_range, ts),
+            "oracle": OracleInverseLoop(plant_factory(None), gains, ts)}
         out[name] = {label: _scenario(plant_factory, ctl, ref, ts, dist)
                      for label, ctl in controllers.items()}
     return out
@@ -230,7 +243,7 @@ def bouc_wen_study(quick: bool) -> dict:
     y_lo, y_hi = np.quantile(y_id, [0.05, 0.95])
     r = 0.5 * (y_lo + y_hi) - 0.5 * (y_hi - y_lo) * np.cos(2 * np.pi * 1.0 * t[:2000])
     pi = fit_pi(u_id, y_id, n_operators=20, monotone=True).model
-    sel = select_model(u_id, y_id, candidates=("mpi", "gpi", "kp"))
+    sel = select_model(u_id, y_id, candidates=("mpi", "gpi", "kp"), criterion="input")
     best = sel.model
     res = {"selection": sel.table, "best_model": sel.best}
     # Bouc-Wen has no rest state on its loops (the virgin curve from h = 0 is never revisited):

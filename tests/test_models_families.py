@@ -54,9 +54,13 @@ def generalized_pi_models(draw) -> GeneralizedPIModel:
                               rng.uniform(-1, 1), loading=env)
 
 
-def _split(x: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def _assert_inverse_exact(m, x: np.ndarray, seed: int) -> None:
+    """Run ``m`` to a random split of ``x``, then invert the rest from the matching state."""
     k = np.random.default_rng(seed).integers(1, x.size)
-    return x[:k], x[k:]
+    _, state = m.run(x[:k])
+    y, _ = m.run(x[k:], state)
+    x_back, _ = m.inverse().run(y, m.inverse_state(state))
+    np.testing.assert_allclose(x_back, x[k:], atol=1e-9, rtol=0)
 
 
 # -- dead zones and the modified PI ------------------------------------------------------------
@@ -102,11 +106,7 @@ def test_modified_pi_is_dead_zones_of_the_play_pi():
 @settings(max_examples=40)
 @given(modified_pi_models(), signals(min_size=2, max_size=300), st.integers(0, 2**32 - 1))
 def test_modified_pi_inverse_is_exact_from_a_reached_state(m, x, seed):
-    head, tail = _split(x, seed)
-    _, state = m.run(head)
-    y, _ = m.run(tail, state)
-    x_back, _ = m.inverse().run(y, m.inverse_state(state))
-    np.testing.assert_allclose(x_back, tail, atol=1e-9, rtol=0)
+    _assert_inverse_exact(m, x, seed)
 
 
 def test_modified_pi_inverse_round_trip_and_errors():
@@ -145,13 +145,8 @@ def test_generalized_play_follows_each_envelope_on_its_branch():
 @settings(max_examples=40)
 @given(generalized_pi_models(), signals(min_size=2, max_size=300), st.integers(0, 2**32 - 1))
 def test_generalized_pi_inverse_is_exact_for_equal_envelopes(m, x, seed):
-    head, tail = _split(x, seed)
-    _, state = m.run(head)
-    y, _ = m.run(tail, state)
-    inv = m.inverse()
-    assert isinstance(inv, GeneralizedPIInverse)
-    x_back, _ = inv.run(y, m.inverse_state(state))
-    np.testing.assert_allclose(x_back, tail, atol=1e-9, rtol=0)
+    assert isinstance(m.inverse(), GeneralizedPIInverse)
+    _assert_inverse_exact(m, x, seed)
 
 
 def test_generalized_pi_numerical_inverse_reproduces_the_output():
@@ -171,7 +166,7 @@ def test_generalized_pi_bad_input_messages():
     with pytest.raises(ValidationError, match=r"loading of GeneralizedPIModel must have a0 > 0 "
                                               r"and a1 > 0"):
         GeneralizedPIModel(1.0, [0.1], [1.0], loading=(1.0, -1.0, 0.0, 0.0))
-    with pytest.raises(ValidationError, match=r"weights of GeneralizedPIModel must be >= 0"):
+    with pytest.raises(ValidationError, match=r"weights of GeneralizedPIModel must be >= 0, otherwise"):
         GeneralizedPIModel(1.0, [0.1], [-1.0], loading=(1.0, 1.0, 0.0, 0.0))
     m = GeneralizedPIModel(1.0, [0.1], [1.0], loading=(1.0, 1.0, 0.0, 0.0),
                            unloading=(1.0, 2.0, 0.0, 0.0))
@@ -230,8 +225,8 @@ def test_bisection_least_motion_on_flat_parts_and_clipping():
 
 
 def test_hysteron_models_bad_input_messages():
-    with pytest.raises(ValidationError, match=r"weights of KPModel must be >= 0 .* got "
-                                              r"weights\[0\] = -1.0"):
+    with pytest.raises(ValidationError, match=r"weights \(density\) of KPModel must be >= 0.* "
+                                              r"got weights\[0\] = -1.0"):
         KPModel([0.5], [0.4], [-1.0], ramp_width=0.1, input_range=(0, 1))
     with pytest.raises(ValidationError, match=r"alpha >= beta; got alpha\[0\] = 0.3 < beta"):
         PreisachModel([0.3], [0.4], [1.0], (0, 1))

@@ -140,3 +140,16 @@ def test_select_model_picks_the_family_of_the_data_and_refuses_short_records():
         select_model(u, y, candidates=("nope",))
     with pytest.raises(ValidationError, match="train_fraction of select_model must be < 1"):
         select_model(u, y, train_fraction=1.0)
+
+
+def test_select_model_input_criterion_scores_the_inverse():
+    u = _decaying(4000, amplitude=1.9)
+    plant = PIPlant(PIModel(0.8, [0.2, 0.5, 0.9], [0.3, 0.4, 0.2]), input_range=(-2.0, 2.0))
+    y = plant.simulate(u)
+    sel = select_model(u, y, candidates=("pi", "mpi"), criterion="input")
+    assert sel.settings["criterion"] == "input"
+    # the PI family contains the plant (on other thresholds): its inverse predicts u from y
+    assert sel.best == "pi" and sel.table[0]["validation_nrmse_percent"] < 1.0
+    with pytest.raises(ValidationError, match="criterion of select_model must be 'output' or "
+                                              "'input'; got 'both'"):
+        select_model(u, y, criterion="both")

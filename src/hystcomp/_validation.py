@@ -148,3 +148,29 @@ def check_same_length(a: np.ndarray, a_name: str, b: np.ndarray, b_name: str,
         where = f" of {owner}" if owner else ""
         raise ShapeError(f"{a_name} and {b_name}{where} must have the same length; got "
                          f"{a_name} of shape {a.shape} and {b_name} of shape {b.shape}")
+
+
+def as_hysterons(alpha: Any, beta: Any, weights: Any,
+                 owner: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Hysteron switching values and weights: equal lengths, ``alpha >= beta``, weights >= 0."""
+    a = as_vector(alpha, "alpha", owner)
+    b = as_vector(beta, "beta", owner)
+    w = as_vector(weights, "weights", owner)
+    check_same_length(a, "alpha", b, "beta", owner)
+    check_same_length(a, "alpha", w, "weights", owner)
+    bad = np.flatnonzero(a < b)
+    if bad.size:
+        i = int(bad[0])
+        raise ValidationError(f"hysterons of {owner} must satisfy alpha >= beta; got alpha[{i}]"
+                              f" = {float(a[i])!r} < beta[{i}] = {float(b[i])!r}")
+    check_nonnegative(w, "weights (density)", owner, "otherwise the branches are not monotone")
+    return a, b, w
+
+
+def check_nonnegative(values: np.ndarray, name: str, owner: str, reason: str) -> None:
+    """Raise a :class:`ValidationError` naming the first negative entry of ``values``."""
+    neg = np.flatnonzero(values < 0)
+    if neg.size:
+        i = int(neg[0])
+        raise ValidationError(f"{name} of {owner} must be >= 0, {reason}; got weights[{i}] = "
+                              f"{float(values[i])!r}")

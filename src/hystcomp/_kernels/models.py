@@ -14,7 +14,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .operators import play_value
+from .operators import play_sum_step, play_value
 from .plants import saturate
 
 
@@ -36,17 +36,6 @@ def dead_zone_sum(v, d, w):
     for i in range(d.size):
         acc += w[i] * dead_zone(v, d[i])
     return acc
-
-
-@nb.njit(cache=True)
-def play_sum_step(x, r, p, p0, offset, z):
-    """One sample of the play PI: p0*x + sum_i p_i F_{r_i}[x] + offset; ``z`` updated in place."""
-    acc = 0.0
-    for i in range(r.size):
-        zi = play_value(x, r[i], z[i])
-        z[i] = zi
-        acc += p[i] * zi
-    return p0 * x + acc + offset
 
 
 @nb.njit(cache=True)

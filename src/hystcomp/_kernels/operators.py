@@ -77,3 +77,18 @@ def stop_sum_run(x, x_prev, thresholds, weights, linear, offset, e, y):
         y[k] = linear * xk + acc + offset
         x_prev = xk
     return x_prev
+
+
+@nb.njit(cache=True)
+def play_sum_step(x, r, p, p0, offset, z):
+    """One sample of the play PI: p0*x + sum_i p_i F_{r_i}[x] + offset; ``z`` updated in place.
+
+    No fastmath (the step kernels of models and plants call it and must agree bitwise with
+    every other caller).
+    """
+    acc = 0.0
+    for i in range(r.size):
+        zi = play_value(x, r[i], z[i])
+        z[i] = zi
+        acc += p[i] * zi
+    return p0 * x + acc + offset

@@ -14,7 +14,7 @@ import numba as nb
 import numpy as np
 from numba.core.errors import NumbaExperimentalFeatureWarning
 
-from .operators import play_value
+from .operators import play_sum_step
 
 # ``chain_step`` receives the inner plant's step function inside its ``params`` tuple (numba's
 # first-class function support); numba flags that as experimental at compile time. The feature
@@ -110,13 +110,7 @@ def pi_step(u, params, state):
     ``params = (thresholds, weights, p0, offset, low, high)``; ``state`` = play outputs.
     """
     r, w, p0, offset, low, high = params
-    u = saturate(u, low, high)
-    acc = 0.0
-    for i in range(r.size):
-        z = play_value(u, r[i], state[i])
-        state[i] = z
-        acc += w[i] * z
-    return p0 * u + acc + offset
+    return play_sum_step(saturate(u, low, high), r, w, p0, offset, state)
 
 
 @nb.njit(cache=True, inline="always")

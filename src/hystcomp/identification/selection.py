@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import as_float, as_signal, check_same_length
-from ..errors import ValidationError
+from ..errors import InversionError, ValidationError
 from ..metrics import fit_metrics
 from .families import fit_generalized_pi, fit_kp, fit_modified_pi, fit_preisach
 from .fit import FitResult, fit_pi
@@ -52,8 +52,9 @@ class ModelSelection:
     fits : dict[str, FitResult]
         Every candidate's fit on the training window.
     table : list[dict]
-        One row per candidate, best first: ``name``, ``train_nrmse_percent``,
-        ``validation_nrmse_percent``, ``validation_max_abs_error``, ``fit_seconds``.
+        One row per candidate, best first: ``name``, ``train_nrmse_percent`` (output fit),
+        ``validation_nrmse_percent``, ``validation_max_abs_error`` (of the criterion's signal),
+        ``fit_seconds``.
     split : int
         First held-back sample.
     """
@@ -83,8 +84,9 @@ class ModelSelection:
 
 
 def select_model(u, y, *, candidates: Sequence[str] = ("pi", "mpi", "gpi", "kp", "preisach"),
-                 train_fraction: float = 0.7, options: dict[str, dict] | None = None,
-                 input_unit: str = "", output_unit: str = "") -> ModelSelection:
+                 train_fraction: float = 0.7, criterion: str = "output",
+                 options: dict[str, dict] | None = None, input_unit: str = "",
+                 output_unit: str = "") -> ModelSelection:
     """Fit ``candidates`` on a training window and pick the best free-run validation NRMSE.
 
     Parameters
@@ -95,6 +97,11 @@ def select_model(u, y, *, candidates: Sequence[str] = ("pi", "mpi", "gpi", "kp",
         Names from :data:`CANDIDATES`.
     train_fraction : float in (0, 1), default 0.7
         Samples ``k < split = round(train_fraction * N)`` train; the rest validate.
+    criterion : {"output", "input"}, default "output"
+        ``"output"``: the model's free-run output over ``u`` against ``y``. ``"input"``: the
+        model's exact inverse, run free from ``model.inverse_state()`` over the measured ``y``,
+        against ``u`` (what an inverse compensator relies on; NRMSE of the range of ``u``). A
+        model that cannot be inverted scores ``inf``.
     options : dict, optional
         Per-candidate keyword arguments of its fit function, e.g. ``{"kp": {"n_levels": 30}}``.
     input_unit, output_unit : str
@@ -125,6 +132,9 @@ def select_model(u, y, *, candidates: Sequence[str] = ("pi", "mpi", "gpi", "kp",
     if unknown:
         raise ValidationError(f"candidates of {owner} must be among {sorted(CANDIDATES)}; got "
                               f"{unknown[0]!r}")
+    if criterion not in ("output", "input"):
+        raise ValidationError(f"criterion of {owner} must be 'output' or 'input'; got "
+                              f"{criterion!r}")
     opts = dict(options or {})
     extra = [k for k in opts if k not in names]
     if extra:
@@ -148,7 +158,7 @@ def select_model(u, y, *, candidates: Sequence[str] = ("pi", "mpi", "gpi", "kp",
         res = CANDIDATES[name](us, ys, stop=split, input_unit=input_unit,
                                output_unit=output_unit, **opts.get(name, {}))
         seconds = time.perf_counter() - t0
-        val = fit_metrics(ys, res.model(us), start=split)
+        val = _validation(res.model, us, ys, split, criterion)
         fits[name] = res
         table.append({"name": name, "train_nrmse_percent": res.metrics["nrmse_percent"],
                       "validation_nrmse_percent": val["nrmse_percent"],
@@ -156,4 +166,17 @@ def select_model(u, y, *, candidates: Sequence[str] = ("pi", "mpi", "gpi", "kp",
                       "fit_seconds": seconds})
     table.sort(key=lambda row: row["validation_nrmse_percent"])
     return ModelSelection(table[0]["name"], fits, table, split,
-                          {"train_fraction": frac, "candidates": names, "options": opts})
+                          {"train_fraction": frac, "criterion": criterion,
+                           "candidates": names, "options": opts})
+
+
+def _validation(model, u: np.ndarray, y: np.ndarray, split: int, criterion: str) -> dict:
+    """Free-run validation metrics over ``k >= split`` (see :func:`select_model`)."""
+    if criterion == "output":
+        return fit_metrics(y, model(u), start=split)
+    try:
+        inverse = model.inverse()
+    except InversionError:
+        return {"rmse": math.inf, "nrmse_percent": math.inf, "max_abs_error": math.inf}
+    u_hat, _ = inverse.run(y, model.inverse_state())
+    return fit_metrics(u, u_hat, start=split)

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from .._kernels import models as _k
-from .._validation import as_float, as_vector
+from .._validation import as_float, as_vector, check_nonnegative
 from ..contract import Kernel
 from ..errors import ValidationError
 from ._base import KernelModel, check_unit, frozen
@@ -95,11 +95,7 @@ class GeneralizedPIModel(KernelModel):
         if not (r[0] > 0 and np.all(np.diff(r) > 0)):
             raise ValidationError(f"thresholds of {name} must be > 0 and strictly increasing; "
                                   f"got {r.tolist()!r}")
-        neg = np.flatnonzero(p < 0)
-        if neg.size:
-            i = int(neg[0])
-            raise ValidationError(f"weights of {name} must be >= 0 (monotone branches); got "
-                                  f"weights[{i}] = {float(p[i])!r}")
+        check_nonnegative(p, "weights", name, "otherwise the branches are not monotone")
         self.thresholds = frozen(r)
         self.weights = frozen(p)
         self.offset = as_float(offset, "offset", name)

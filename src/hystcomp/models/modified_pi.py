@@ -97,9 +97,8 @@ class DeadZoneSuperposition:
     def check_invertible(self) -> None:
         """Raise :class:`~hystcomp.errors.InversionError` unless every outward slope is > 0."""
         slopes = self.outward_slopes
-        bad = np.flatnonzero(~(slopes > 0))
-        if bad.size:
-            j = int(bad[0])
+        if not np.all(slopes > 0):
+            j = int(np.argmin(slopes))
             raise InversionError(
                 f"DeadZoneSuperposition is not invertible: every outward slope W_j (sum of the "
                 f"weights from d_0 = 0 out to d_j) must be > 0; got W = {float(slopes[j])!r} at "
@@ -149,13 +148,7 @@ class _PlayDeadZone(KernelModel):
         self.play.check_invertible()
         self.dead_zones.check_invertible()
 
-    def is_invertible(self) -> bool:
-        """Whether :meth:`check_invertible` passes."""
-        try:
-            self.check_invertible()
-        except InversionError:
-            return False
-        return True
+    is_invertible = PIModel.is_invertible
 
     def _inverted_parts(self) -> tuple[PIModel, DeadZoneSuperposition]:
         self.check_invertible()

@@ -16,7 +16,7 @@ import numpy as np
 
 from .._kernels import models as _k
 from .._kernels import plants as _kp
-from .._validation import as_float, as_int, as_vector, check_same_length
+from .._validation import as_float, as_hysterons, as_int, as_vector
 from ..contract import Kernel
 from ..errors import ValidationError
 from ..operators import PlayOperatorBank
@@ -51,22 +51,7 @@ class _HysteronModel(KernelModel):
     def __init__(self, alpha, beta, weights, input_range, linear, offset, input_unit,
                  output_unit) -> None:
         name = type(self).__name__
-        self.alpha = as_vector(alpha, "alpha", name)
-        self.beta = as_vector(beta, "beta", name)
-        self.weights = as_vector(weights, "weights", name)
-        check_same_length(self.alpha, "alpha", self.beta, "beta", name)
-        check_same_length(self.alpha, "alpha", self.weights, "weights", name)
-        bad = np.flatnonzero(self.alpha < self.beta)
-        if bad.size:
-            i = int(bad[0])
-            raise ValidationError(f"hysterons of {name} must satisfy alpha >= beta; got "
-                                  f"alpha[{i}] = {float(self.alpha[i])!r} < beta[{i}] = "
-                                  f"{float(self.beta[i])!r}")
-        neg = np.flatnonzero(self.weights < 0)
-        if neg.size:
-            i = int(neg[0])
-            raise ValidationError(f"weights of {name} must be >= 0 (a monotone, invertible "
-                                  f"model); got weights[{i}] = {float(self.weights[i])!r}")
+        self.alpha, self.beta, self.weights = as_hysterons(alpha, beta, weights, name)
         self.input_range = check_input_range(input_range, name)
         self.linear = as_float(linear, "linear", name, low=0.0)
         self.offset = as_float(offset, "offset", name)

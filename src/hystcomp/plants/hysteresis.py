@@ -7,7 +7,7 @@ from collections.abc import Callable
 import numpy as np
 
 from .._kernels import plants as _k
-from .._validation import as_float, as_int, as_vector, check_same_length
+from .._validation import as_float, as_hysterons, as_int
 from ..errors import ValidationError
 from ..models import PIModel
 from .base import CompiledPlant, PlantKernel
@@ -43,23 +43,7 @@ class _RelaySuperposition(CompiledPlant):
     def __init__(self, alpha, beta, weights, input_range, linear, offset, input_unit,
                  output_unit, noise_rms, seed) -> None:
         name = type(self).__name__
-        self.alpha = as_vector(alpha, "alpha", name)
-        self.beta = as_vector(beta, "beta", name)
-        self.weights = as_vector(weights, "weights", name)
-        check_same_length(self.alpha, "alpha", self.beta, "beta", name)
-        check_same_length(self.alpha, "alpha", self.weights, "weights", name)
-        bad = np.flatnonzero(self.alpha < self.beta)
-        if bad.size:
-            i = int(bad[0])
-            raise ValidationError(f"hysterons of {name} must satisfy alpha >= beta; got alpha[{i}]"
-                                  f" = {float(self.alpha[i])!r} < beta[{i}] = "
-                                  f"{float(self.beta[i])!r}")
-        neg = np.flatnonzero(self.weights < 0)
-        if neg.size:
-            i = int(neg[0])
-            raise ValidationError(f"weights (density) of {name} must be >= 0, otherwise the "
-                                  f"branches are not monotone; got weights[{i}] = "
-                                  f"{float(self.weights[i])!r}")
+        self.alpha, self.beta, self.weights = as_hysterons(alpha, beta, weights, name)
         self.input_range = self._check_input_range(input_range)
         self.linear = as_float(linear, "linear", name)
         self.offset = as_float(offset, "offset", name)
