@@ -237,19 +237,25 @@ def bouc_wen_study(quick: bool) -> dict:
 
     plant = factory(None)
     ts = 1e-3
-    t = np.arange(4000 if quick else 12_000) * ts
-    u_id = 1.0 - np.cos(2 * np.pi * 2.0 * t) * np.clip(1.0 - t / t[-1], 0.1, 1.0)
+    t = np.arange(8000 if quick else 12_000) * ts
+    # training: decaying loops about the middle of the range; validation (held back by the
+    # selection): two full-range loops, the amplitude the reference will track
+    u_train = 1.0 - np.cos(2 * np.pi * 2.0 * t) * np.clip(1.0 - t / t[-1], 0.1, 1.0)
+    u_val = 1.0 - np.cos(2 * np.pi * 1.0 * t[:2000])
+    u_id = np.concatenate((u_train, u_val))
     y_id = plant.simulate(u_id)
-    y_lo, y_hi = np.quantile(y_id, [0.05, 0.95])
-    r = 0.5 * (y_lo + y_hi) - 0.5 * (y_hi - y_lo) * np.cos(2 * np.pi * 1.0 * t[:2000])
-    pi = fit_pi(u_id, y_id, n_operators=20, monotone=True).model
-    sel = select_model(u_id, y_id, candidates=("mpi", "gpi", "kp"), criterion="input")
-    best = sel.model
-    res = {"selection": sel.table, "best_model": sel.best}
     # Bouc-Wen has no rest state on its loops (the virgin curve from h = 0 is never revisited):
     # the plant is first cycled through one period of the excitation, which the compensator
-    # applied itself, so it starts its model from the state that input reaches.
+    # applied itself, so it starts its model from the state that input reaches. The reference
+    # (1 Hz) starts at rest at the output that period ends on and rises to the 95 % quantile.
     prime = u_id[:int(round(0.5 / ts))]
+    y0, y_hi = float(y_id[prime.size - 1]), float(np.quantile(y_id, 0.95))
+    r = y0 + 0.5 * (y_hi - y0) * (1.0 - np.cos(2 * np.pi * 1.0 * t[:2000]))
+    pi = fit_pi(u_id, y_id, n_operators=20, monotone=True, stop=u_train.size).model
+    sel = select_model(u_id, y_id, candidates=("mpi", "gpi", "kp"), criterion="input",
+                       train_fraction=u_train.size / u_id.size)
+    best = sel.model
+    res = {"selection": sel.table, "best_model": sel.best}
 
     def primed():
         p = factory(None)

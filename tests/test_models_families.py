@@ -217,11 +217,12 @@ def test_hysteron_inverse_is_exact_to_the_bisection_tolerance(seed, kind, n_leve
 
 def test_bisection_least_motion_on_flat_parts_and_clipping():
     m = KPModel([0.5], [0.5], [1.0], ramp_width=0.2, input_range=(0.0, 1.0))  # flat outside
-    u, _ = m.inverse().run([0.5, 0.0, 0.0, 2.0, 1.0])
-    # y = 0.5 at u = 0.5; y = 0 reached first at u = 0.4 (largest root when falling); then
-    # staying at 0 costs no motion; y = 2 is unreachable (clipped to 1); y = 1 is reached at
-    # u = 1 already (least motion)
-    np.testing.assert_allclose(u, [0.5, 0.4, 0.4, 1.0, 1.0], atol=1e-10)
+    u, _ = m.inverse().run([0.5, 0.0, 0.0, 2.0, 1.0, -1.0])
+    # y = 0.5 at u = 0.5; y = 0 reached first at u = 0.4 (largest root when falling); staying
+    # at 0 costs no motion; y = 2 is unreachable: clipped to the maximum 1, first reached at
+    # u = 0.6 (the input does not run on to the end of the range); y = 1 needs no motion;
+    # y = -1 is clipped to 0, last reached at u = 0.4 on the way down
+    np.testing.assert_allclose(u, [0.5, 0.4, 0.4, 0.6, 0.6, 0.4], atol=1e-10)
 
 
 def test_hysteron_models_bad_input_messages():

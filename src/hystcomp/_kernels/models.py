@@ -122,20 +122,22 @@ def bisection_inverse_step(y, params, state):
     """u with forward(u) = y by bisection on the nondecreasing one-step map, then commit.
 
     ``params = (forward, forward_params, n, low, high, tol)``; ``state = [forward state (n),
-    u(k-1)]``. With f(u) = forward(u) - y from the frozen state: if f(u(k-1)) < 0 the smallest u
-    in (u(k-1), high] with f(u) >= 0 (high if none), if f(u(k-1)) > 0 the largest u in
-    [low, u(k-1)) with f(u) <= 0 (low if none), else u(k-1): the least motion on flat parts.
+    u(k-1)]``. An unreachable y is first clipped to [forward(low), forward(high)] from the frozen
+    state. With f(u) = forward(u) - y: if f(u(k-1)) < 0 the smallest u in (u(k-1), high] with
+    f(u) >= 0, if f(u(k-1)) > 0 the largest u in [low, u(k-1)) with f(u) <= 0, else u(k-1): the
+    least motion on flat parts (also for a clipped target: the input stops where the output
+    reaches its limit instead of running on to the end of the range).
     The bracket shrinks to ``tol`` (or to adjacent floats); the forward state is then advanced once with the solution.
     """
     forward, fparams, n, low, high, tol = params
     s = state[:n]
     scratch = np.empty(n)
     u_prev = state[n]
+    y = min(max(y, _trial(forward, fparams, s, scratch, low)),
+            _trial(forward, fparams, s, scratch, high))
     f0 = _trial(forward, fparams, s, scratch, u_prev) - y
     if f0 < 0.0:
         lo, hi = u_prev, high
-        if _trial(forward, fparams, s, scratch, hi) - y < 0.0:
-            lo = hi
         while hi - lo > tol:
             mid = 0.5 * (lo + hi)
             if not lo < mid < hi:
@@ -147,8 +149,6 @@ def bisection_inverse_step(y, params, state):
         u = hi
     elif f0 > 0.0:
         lo, hi = low, u_prev
-        if _trial(forward, fparams, s, scratch, lo) - y > 0.0:
-            hi = lo
         while hi - lo > tol:
             mid = 0.5 * (lo + hi)
             if not lo < mid < hi:

@@ -1,6 +1,11 @@
-"""Identification: recursive weighted least squares, its exact batch form, PI-model fits."""
+"""Identification: recursive weighted least squares, its exact batch form, PI-model fits, fits of
+the modified PI, generalized PI, Preisach and KP families, and model selection."""
 
+from .families import fit_generalized_pi, fit_kp, fit_modified_pi, fit_preisach
 from .fit import FitResult, fit_inverse_pi, fit_pi, threshold_grid
 from .rwls import RWLS
+from .selection import ModelSelection, select_model
 
-__all__ = ["RWLS", "FitResult", "fit_pi", "fit_inverse_pi", "threshold_grid"]
+__all__ = ["RWLS", "FitResult", "fit_pi", "fit_inverse_pi", "threshold_grid",
+           "fit_modified_pi", "fit_generalized_pi", "fit_preisach", "fit_kp",
+           "ModelSelection", "select_model"]

@@ -40,10 +40,11 @@ def _forward_types() -> dict[str, type]:
 class BisectionInverse(KernelModel):
     """Inverse of a forward model whose one-step map is nondecreasing, by bisection.
 
-    At each sample, with the forward state frozen at k-1 and :math:`f(u) = \\hat y(u) - y_d(k)`
+    At each sample, with the forward state frozen at k-1, the target is clipped to the reachable
+    :math:`[\\hat y(u_{min}), \\hat y(u_{max})]` and, with :math:`f(u) = \\hat y(u) - y_d(k)`
     nondecreasing: if :math:`f(u(k-1)) < 0` the smallest root in :math:`(u(k-1), u_{max}]`,
     if :math:`f(u(k-1)) > 0` the largest in :math:`[u_{min}, u(k-1))` (least motion on flat
-    parts; the range end if unreachable), found on a copy of the state to ``tolerance``; the
+    parts, also at a clipped target), found on a copy of the state to ``tolerance``; the
     forward state is then committed once with the solution (THEORY.md section 11).
 
     Parameters
