@@ -289,3 +289,19 @@ def test_from_dict_refuses_another_type_and_wrong_keys():
         KPModel.from_dict(d)
     with pytest.raises(ValidationError, match="wrong keys"):
         ModifiedPIModel.from_dict({**d, "bogus": 1})
+
+
+@pytest.mark.parametrize("kind", ["kp", "preisach"])
+def test_hysteron_outputs_decompose_the_model_from_any_state(kind):
+    a, b, h = hysteron_grid((0.0, 1.0), 7)
+    w = np.linspace(0.2, 1.0, a.size)
+    m = (KPModel(a, b, w, h, (0.0, 1.0), linear=0.3, offset=0.1) if kind == "kp" else
+         PreisachModel(a, b, w, (0.0, 1.0), linear=0.3, offset=0.1))
+    rng = np.random.default_rng(5)
+    u = np.clip(0.5 + rng.normal(size=300).cumsum() * 0.05, 0.0, 1.0)
+    _, reached = m.run(u[:100])
+    arbitrary = (rng.uniform(-0.5, 1.5, m.n_state) if kind == "kp" else
+                 rng.integers(0, 2, m.n_state).astype(float))
+    for state in (None, reached, arbitrary):
+        H = m.hysteron_outputs(u[100:], state)
+        np.testing.assert_allclose(0.3 * u[100:] + H @ w + 0.1, m(u[100:], state), atol=1e-13)

@@ -153,3 +153,17 @@ def test_select_model_input_criterion_scores_the_inverse():
     with pytest.raises(ValidationError, match="criterion of select_model must be 'output' or "
                                               "'input'; got 'both'"):
         select_model(u, y, criterion="both")
+
+
+def test_hysteresis_excitation_frequency_and_decaying_maxima():
+    from hystcomp.experiments import hysteresis_excitation
+
+    # f = loop_error / (2 pi lag) = 1 Hz; three loops with maxima 1, 0.7, 0.4 of the range
+    ex = hysteresis_excitation((0.2, 1.2), 1e-3, lag_time=1e-3, loop_error=2 * np.pi * 1e-3,
+                               loops=3, floor=0.4)
+    assert ex.t[-1] == pytest.approx(3.0, abs=2e-3)
+    loops = [ex.values[(ex.t >= j) & (ex.t < j + 1)] for j in range(3)]
+    np.testing.assert_allclose([v.max() for v in loops], [1.2, 0.9, 0.6], atol=1e-5)
+    np.testing.assert_allclose([v.min() for v in loops], [0.2, 0.2, 0.2], atol=1e-12)
+    with pytest.raises(ValidationError, match="lag_time of hysteresis_excitation must be > 0"):
+        hysteresis_excitation((0, 1), 1e-3, lag_time=0.0)

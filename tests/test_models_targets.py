@@ -37,7 +37,7 @@ def test_msma_open_loop_with_the_identified_kp_inverse(study):
 def test_asymmetric_bouc_wen_open_loop(study):
     res = study.bouc_wen_study(quick=True)
     assert res["best"] <= 3.0
-    assert res["best"] < res["uncompensated"] / 5
+    assert res["best"] < res["classical_pi"] and res["best"] < res["uncompensated"] / 5
     assert res["oracle"] < 1e-6  # the exact inverse of a static plant
 
 
