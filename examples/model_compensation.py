@@ -21,6 +21,7 @@ The models only ever see plant input/output records.
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import sys
 import time
@@ -35,10 +36,11 @@ from hystcomp.experiments import hysteresis_excitation, record
 from hystcomp.identification import fit_pi
 from hystcomp.identification.selection import select_model
 from hystcomp.metrics import error_rate_percent
-from hystcomp.plants import BoucWenPlant, MSMAActuator
+from hystcomp.plants import BoucWenPlant
 from hystcomp.reproduce.config import default_config
 from hystcomp.reproduce.setup import identify as paper_identify
-from hystcomp.reproduce.setup import make_interference, make_reference
+from hystcomp.reproduce.pipeline import _seeds
+from hystcomp.reproduce.setup import make_interference, make_plant, make_reference
 from hystcomp.simulate import simulate
 
 PIEZO = Path("/work/shared/data/piezo-150V-1Hz.csv")
@@ -148,7 +150,7 @@ class OracleInverseLoop(InverseLoop):
 def _true_output(plant_factory, u: np.ndarray) -> np.ndarray:
     """The plant's noise-free output for the applied input (the same plant without noise);
     an output interference is added by the caller (it displaces the actuator, noise does not)."""
-    return plant_factory(0.0).simulate(u)
+    return plant_factory("quiet").simulate(u)
 
 
 def _scenario(plant_factory, controller, r, ts, disturbance=None) -> dict:
@@ -178,15 +180,19 @@ def msma_study(quick: bool, seed: int = 2016, gains=(0.0, 300.0), paper_gains=(0
     divisor-related grid of the simulator's 40 node levels, so no hysteron coincides).
     """
     cfg = default_config()
+    cfg["seed"] = seed
     ts = cfg["plant"]["sample_time"]
     if quick:
         cfg["identification"]["n_operators"] = 200
     ref = make_reference(cfg).values
-    interference = make_interference(cfg, seed + 1)
+    seeds = _seeds(seed)  # the reproduction's child seeds: the same noise and interference
+    interference = make_interference(cfg, seeds["interference"])
+    quiet = copy.deepcopy(cfg)
+    quiet["plant"]["noise_rms"] = 0.0
 
     def plant_factory(noise):
-        return MSMAActuator(sample_time=ts, noise_rms=cfg["plant"]["noise_rms"]
-                            if noise is None else noise, seed=seed)
+        """The reproduction's plant (``noise=None``) or the same plant without sensor noise."""
+        return make_plant(cfg if noise is None else quiet, seeds["plant_noise"])
 
     # paper's method, its own excitation and fit
     t0 = time.perf_counter()
@@ -208,7 +214,10 @@ def msma_study(quick: bool, seed: int = 2016, gains=(0.0, 300.0), paper_gains=(0
     inv = best.inverse()
     ff_paper = paper_fit.model(ref)
     out = {"selection": sel.table, "best": sel.best, "identification_samples": int(u_id.size),
-           "fit_seconds": {"paper": paper_seconds, "best": best_seconds}}
+           "fit_seconds": {"paper": paper_seconds, "best": best_seconds},
+           # no causal loop can act on the first sample: |d(0)| / range is a floor there
+           "interference_first_sample_percent": float(100 * abs(interference.values[0])
+                                                      / np.ptp(ref))}
     out["gains"] = {"paper": list(paper_gains), "best_and_oracle": list(gains)}
     for name in scenarios:
         dist = interference if name == "hybrid_disturbed" else None
@@ -316,6 +325,8 @@ def main(argv=None) -> int:
         cells = "".join(f"{m[name][c]['measured']:>10.3f} /{m[name][c]['true']:>9.3f}  "
                         for c in ("paper", "best", "oracle"))
         print(f"{name:<22}{cells}   (measured / true)")
+    print(f"  (interference at the first sample, before any loop can act: "
+          f"{m['interference_first_sample_percent']:.3f} % of the reference range)")
     b = results["bouc_wen"]
     print(f"Bouc-Wen open loop %: uncompensated {b['uncompensated']:.3f}, classical PI "
           f"{b['classical_pi']:.3f}, best ({b['best_model']}) {b['best']:.3f}, oracle {b['oracle']:.3f}")
