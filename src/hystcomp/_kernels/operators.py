@@ -69,8 +69,7 @@ def _weighted_sum(operator, v, thresholds, weights, s):
 def play_sum_run(x, thresholds, weights, linear, offset, z, y):
     """y(k) = linear*x(k) + sum_i weights_i F_{r_i}[x](k) + offset (PI model, play form)."""
     for k in range(x.size):
-        xk = x[k]
-        y[k] = linear * xk + _weighted_sum(play_value, xk, thresholds, weights, z) + offset
+        y[k] = play_sum_step(x[k], thresholds, weights, linear, offset, z)
 
 
 @nb.njit(cache=True, fastmath=FASTMATH)
@@ -113,3 +112,13 @@ def stop_model_step(x, params, state):
     state[n] = stop_sum_run(state[n + 1:n + 2], state[n], thresholds, weights, linear, offset,
                             state[:n], state[n + 2:n + 3])
     return state[n + 2]
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def play_sum_step(x, thresholds, weights, linear, offset, z):
+    """One sample of the play PI: linear*x + sum_i weights_i F_{r_i}[x] + offset; ``z`` in place.
+
+    Inlined: the model kernels that build on the play PI (modified and generalized PI) call it
+    inside their own step functions.
+    """
+    return linear * x + _weighted_sum(play_value, x, thresholds, weights, z) + offset

@@ -1,9 +1,14 @@
 """Identification: estimator objects (recursive weighted least squares, its exact batch form,
-bounded and linearly constrained least squares) and model fits."""
+bounded and linearly constrained least squares), PI-model fits, fits of the modified PI,
+generalized PI, Preisach and KP families, and model selection."""
 
 from .estimators import BoundedLS, ConstrainedLS, check_regression
+from .families import fit_generalized_pi, fit_kp, fit_modified_pi, fit_preisach
 from .fit import FitResult, fit_inverse_pi, fit_model, fit_pi, threshold_grid
 from .rwls import RWLS
+from .selection import ModelSelection, select_model
 
 __all__ = ["RWLS", "BoundedLS", "ConstrainedLS", "check_regression", "FitResult", "fit_model",
-           "fit_pi", "fit_inverse_pi", "threshold_grid"]
+           "fit_pi", "fit_inverse_pi", "threshold_grid",
+           "fit_modified_pi", "fit_generalized_pi", "fit_preisach", "fit_kp",
+           "ModelSelection", "select_model"]
