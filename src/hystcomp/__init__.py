@@ -7,20 +7,65 @@ Zhou et al., "Hybrid Control Method of MSMA Actuator Based on Inverse Prandtl-Is
 J. Electr. Eng. Technol. 11(5), 2016.
 """
 
-from . import metrics, signals
+import importlib
+import sys
+import types
+
 from ._version import __version__
-from .control import PID, HybridController, InverseFeedforward
-from .datasets import Dataset, load_csv, load_npz
-from .errors import (ConfigError, DataFileError, HystcompError, InversionError, NotFittedError,
-                     ShapeError, ValidationError)
-from .identification import RWLS, FitResult, fit_inverse_pi, fit_pi, threshold_grid
-from .model_io import load_model, save_model
-from .models import PIModel, StopPIModel
-from .operators import PlayOperator, PlayOperatorBank, StopOperator, StopOperatorBank, StopState
-from .plants import (BoucWenPlant, CompiledPlant, HammersteinPlant, KPPlant, LinearDynamics,
-                     MSMAActuator, PIPlant, Plant, PreisachPlant)
-from .simulate import BatchSimulationResult, SimulationResult, simulate, simulate_gains
-from .tuning import TuningResult, crossover_pso, evaluate_gains, pso
+
+# The public names and the submodule each comes from. They are imported on first use (PEP 562),
+# so ``import hystcomp`` and the command line start without loading numba, scipy or
+# matplotlib, and a signal during start-up reaches the CLI's handlers.
+_SOURCES = {
+    "metrics": None, "signals": None,
+    "PID": "control", "HybridController": "control", "InverseFeedforward": "control",
+    "Dataset": "datasets", "load_csv": "datasets", "load_npz": "datasets",
+    "ConfigError": "errors", "DataFileError": "errors", "HystcompError": "errors",
+    "InversionError": "errors", "NotFittedError": "errors", "ShapeError": "errors",
+    "ValidationError": "errors",
+    "RWLS": "identification", "FitResult": "identification", "fit_inverse_pi": "identification",
+    "fit_pi": "identification", "threshold_grid": "identification",
+    "load_model": "model_io", "save_model": "model_io",
+    "PIModel": "models", "StopPIModel": "models",
+    "PlayOperator": "operators", "PlayOperatorBank": "operators", "StopOperator": "operators",
+    "StopOperatorBank": "operators", "StopState": "operators",
+    "BoucWenPlant": "plants", "CompiledPlant": "plants", "HammersteinPlant": "plants",
+    "KPPlant": "plants", "LinearDynamics": "plants", "MSMAActuator": "plants",
+    "PIPlant": "plants", "Plant": "plants", "PreisachPlant": "plants",
+    "BatchSimulationResult": "simulate", "SimulationResult": "simulate",
+    "simulate": "simulate", "simulate_gains": "simulate",
+    "TuningResult": "tuning", "crossover_pso": "tuning", "evaluate_gains": "tuning",
+    "pso": "tuning",
+}
+
+
+def __getattr__(name: str):
+    if name not in _SOURCES:
+        raise AttributeError(f"module 'hystcomp' has no attribute {name!r}")
+    source = _SOURCES[name]
+    module = importlib.import_module(f".{source or name}", __name__)
+    value = module if source is None else getattr(module, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(types.ModuleType):
+    """Keeps ``hystcomp.simulate`` the function: the import system binds every imported
+    submodule on its package, which would replace the function by the module of that name."""
+
+    def __setattr__(self, name: str, value) -> None:
+        if isinstance(value, types.ModuleType) and _SOURCES.get(name) == name:
+            self.__dict__.pop(name, None)  # looked up again (as the function) on next use
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
+
 
 __all__ = [
     "__version__", "metrics", "signals",

@@ -1,7 +1,14 @@
-"""Atomic file writes: a failure never leaves a half-written file behind.
+"""Atomic file writes: a failure or an interrupt never leaves a half-written file or a
+half-written set of files behind.
 
-Data goes to a temporary file in the destination folder, is flushed and fsync'ed, and then
-replaces the destination with :func:`os.replace` (atomic on POSIX and Windows).
+:func:`atomic_write_with` writes one file: data goes to a temporary file in the destination
+folder, is flushed and fsync'ed, gets the mode a new file would get under the umask
+(``mkstemp`` creates 0600), and then replaces the destination with :func:`os.replace`.
+
+:class:`OutputSet` writes the several outputs of one command all-or-nothing: the targets are
+checked when the set is made (before any work), written into a temporary folder beside them,
+and moved into place together at the end; on an error or an interrupt nothing is moved and the
+temporary folder is removed.
 """
 
 from __future__ import annotations
@@ -10,11 +17,30 @@ import contextlib
 import os
 import shutil
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import IO
 
-__all__ = ["atomic_write", "atomic_write_with", "atomic_directory"]
+from . import _interrupt
+from .errors import ValidationError
+
+__all__ = ["atomic_write", "atomic_write_with", "OutputSet", "new_file_mode"]
+
+
+def new_file_mode() -> int:
+    """The permission bits ``open()`` gives a new file under the current umask (0666 & ~umask)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _discard(path: Path) -> None:
+    with _interrupt.deferred():
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(path)
 
 
 def atomic_write_with(path: str | os.PathLike, writer: Callable[[IO[bytes]], None]) -> Path:
@@ -29,13 +55,11 @@ def atomic_write_with(path: str | os.PathLike, writer: Callable[[IO[bytes]], Non
         with os.fdopen(fd, "wb") as fh:
             writer(fh)
             fh.flush()
+            os.fchmod(fh.fileno(), new_file_mode())
             os.fsync(fh.fileno())
         os.replace(tmp, dest)
     except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
+        _discard(Path(tmp))
         raise
     return dest
 
@@ -46,26 +70,131 @@ def atomic_write(path: str | os.PathLike, data: str | bytes, encoding: str = "ut
     return atomic_write_with(path, lambda fh: fh.write(payload))
 
 
-@contextlib.contextmanager
-def atomic_directory(path: str | os.PathLike) -> Iterator[Path]:
-    """Build a folder in a temporary sibling and move it onto ``path`` only on success.
-
-    Yields the temporary folder to write into. On an exception the temporary folder is
-    removed and an existing ``path`` is left as it was; on success an existing ``path`` is
-    replaced as a whole (never merged, never left half-written).
-    """
-    dest = Path(path)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent))
+def _name_max(folder: Path) -> int:
     try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    old = None
-    if dest.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".old", dir=dest.parent))
-        os.replace(dest, old / dest.name)
-    os.replace(tmp, dest)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+        return os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError, AttributeError):
+        return 255
+
+
+def _existing_ancestor(path: Path, option: str) -> Path:
+    """The nearest existing ancestor of ``path``; refuses one that is not a writable folder."""
+    parent = path.parent
+    while not parent.exists():
+        if parent.is_symlink():  # a dangling link
+            raise ValidationError(f"{option}: {parent} is a broken symbolic link")
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ValidationError(f"{option}: cannot create {path}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ValidationError(f"{option}: cannot write into {parent} (permission denied)")
+    return parent
+
+
+class OutputSet:
+    """The output files of one command, written all-or-nothing.
+
+    Parameters
+    ----------
+    targets : iterable of (path, option)
+        Each output file and the option or argument that names it (for messages).
+    inputs : iterable of path, optional
+        Files the command reads: an output may not overwrite one of them.
+    remove : iterable of path, optional
+        Files to delete when the set is moved in (outputs of an earlier run of the same
+        command that this run does not write again; the caller knows they are its own).
+
+    Raises
+    ------
+    ValidationError
+        At construction, before any work: an empty or invalid path, a name too long, two
+        outputs on the same file, an output on an input, an output that is a folder, a parent
+        that is a file, or a folder that cannot be written.
+
+    Use :meth:`stage` inside ``with output_set:`` to get the temporary path to write each
+    target to; leaving the block normally moves all of them into place (with signals
+    deferred), leaving it by an exception removes them.
+    """
+
+    def __init__(self, targets: Iterable[tuple[str | os.PathLike, str]],
+                 inputs: Iterable[str | os.PathLike] = (), remove: Iterable[Path] = ()) -> None:
+        self._targets: dict[Path, str] = {}
+        self._remove = [Path(p) for p in remove]
+        seen: dict[str, Path] = {}
+        read = {os.path.realpath(p): Path(p) for p in inputs}
+        for raw, option in targets:
+            text = os.fspath(raw)
+            if not text.strip():
+                raise ValidationError(f"{option}: the output path is empty")
+            if "\x00" in text:
+                raise ValidationError(f"{option}: the output path {text!r} contains a NUL "
+                                      f"character")
+            path = Path(os.path.abspath(text))
+            if path.name in ("", ".", ".."):
+                raise ValidationError(f"{option}: {text!r} is not a file name")
+            ancestor = _existing_ancestor(path, option)
+            if len(os.fsencode(path.name)) > _name_max(ancestor):
+                raise ValidationError(f"{option}: the file name {path.name[:40]}... is longer "
+                                      f"than {_name_max(ancestor)} bytes")
+            real = os.path.realpath(path)
+            if real in read:
+                raise ValidationError(f"{option}: the output {text} would overwrite the input "
+                                      f"{read[real]}")
+            if real in seen:
+                raise ValidationError(f"{option}: the output {text} would overwrite the other "
+                                      f"output {seen[real]}")
+            if os.path.isdir(real):
+                raise ValidationError(f"{option}: the output {text} is an existing folder")
+            if os.path.exists(real) and not os.access(real, os.W_OK) \
+                    and not os.access(os.path.dirname(real), os.W_OK):
+                raise ValidationError(f"{option}: cannot replace {text} (permission denied)")
+            seen[real] = Path(text)
+            self._targets[path] = option
+        self._stage: Path | None = None
+        self._root = os.path.commonpath([str(_existing_ancestor(p, o))
+                                         for p, o in self._targets.items()]) \
+            if self._targets else os.getcwd()
+
+    @property
+    def targets(self) -> list[Path]:
+        """The absolute target paths, in the order given."""
+        return list(self._targets)
+
+    def __enter__(self) -> "OutputSet":
+        self._stage = Path(tempfile.mkdtemp(prefix=".hystcomp-", suffix=".tmp", dir=self._root))
+        return self
+
+    def stage(self, target: str | os.PathLike) -> Path:
+        """The temporary path to write ``target`` to (inside ``with``)."""
+        if self._stage is None:
+            raise RuntimeError("OutputSet.stage is only available inside 'with'")
+        path = Path(os.path.abspath(target))
+        index = list(self._targets).index(path)
+        return self._stage / f"{index}-{path.name}"
+
+    def __exit__(self, kind, exc, tb) -> None:
+        stage, self._stage = self._stage, None
+        if kind is not None:
+            _discard(stage)
+            return
+        try:
+            _interrupt.raise_if_pending()  # also an interrupt whose exception was swallowed
+            missing = [str(t) for t in self._targets
+                       if not (stage / f"{list(self._targets).index(t)}-{t.name}").is_file()]
+            if missing:
+                raise RuntimeError(f"OutputSet: outputs not written: {', '.join(missing)}")
+            with _interrupt.deferred():
+                self._commit(stage)
+        finally:
+            _discard(stage)
+
+    def _commit(self, stage: Path) -> None:
+        mode = new_file_mode()
+        for index, target in enumerate(self._targets):
+            target.parent.mkdir(parents=True, exist_ok=True)
+            staged = stage / f"{index}-{target.name}"
+            os.chmod(staged, mode)
+            os.replace(staged, target)
+        for old in self._remove:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(old)

@@ -6,7 +6,6 @@ names the file, the row (1-based line number in CSV files) and the problem.
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import os
 from dataclasses import dataclass, replace
@@ -14,8 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ._limits import check_memory, text_bytes
+from ._textio import read_csv_rows
 from ._validation import as_float
-from .errors import DataFileError, ValidationError
+from .errors import DataFileError, SizeLimitError, ValidationError
 
 __all__ = ["Dataset", "load_csv", "load_npz", "file_sha256"]
 
@@ -185,9 +186,8 @@ def load_csv(path: str | os.PathLike, t: int | str = 0, u: int | str = 1, y: int
     source = str(p)
     if not p.is_file():
         raise DataFileError(f"{source}: no such file")
-    with open(p, newline="", encoding="utf-8-sig") as fh:
-        lines = [(i + 1, row) for i, row in enumerate(csv.reader(fh, delimiter=delimiter))
-                 if any(c.strip() for c in row)]
+    lines = [(lineno, row) for lineno, row in read_csv_rows(p, delimiter=delimiter)
+             if any(c.strip() for c in row)]
     if not lines:
         raise DataFileError(f"{source}: the file is empty")
     first = lines[0][1]
@@ -227,18 +227,21 @@ def load_npz(path: str | os.PathLike, t: str = "t", u: str = "u", y: str = "y", 
         raise DataFileError(f"{source}: no such file")
     try:
         with np.load(p, allow_pickle=False) as npz:
+            check_memory(text_bytes(sum(i.file_size for i in npz.zip.infolist())),
+                         f"loading {source}")
             missing = [k for k in (t, u, y) if k not in npz.files]
             if missing:
                 raise DataFileError(f"{source}: array {missing[0]!r} is missing; the file has "
                                     f"{sorted(npz.files)}")
             arrays = [np.asarray(npz[k]) for k in (t, u, y)]
-    except DataFileError:
+    except (DataFileError, SizeLimitError):
         raise
     except Exception as exc:  # zipfile / format errors of a corrupt file
         raise DataFileError(f"{source}: not a readable NPZ file ({exc})") from None
     for name, arr in zip((t, u, y), arrays):
-        if not np.issubdtype(arr.dtype, np.number):
-            raise DataFileError(f"{source}: array {name!r} is not numeric (dtype {arr.dtype})")
+        if not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
+            raise DataFileError(f"{source}: array {name!r} must hold real numbers; got dtype "
+                                f"{arr.dtype}")
     arrays = [a.astype(np.float64).ravel() if a.ndim <= 1 else a.astype(np.float64)
               for a in arrays]
     _check_record(*arrays, source)

@@ -15,6 +15,7 @@ __all__ = [
     "NotFittedError",
     "DataFileError",
     "ConfigError",
+    "SizeLimitError",
 ]
 
 
@@ -44,3 +45,8 @@ class DataFileError(ValidationError):
 
 class ConfigError(ValidationError):
     """A configuration key is unknown, of the wrong type, or out of range."""
+
+
+class SizeLimitError(ValidationError):
+    """A run would need more memory than the limit (``HYSTCOMP_MEMORY_LIMIT``); refused
+    before anything is allocated."""

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from ._atomic import atomic_write
+from ._textio import read_json
 from .errors import DataFileError
 
 __all__ = ["GAINS_SCHEMA_VERSION", "save_gains", "load_gains"]
@@ -108,12 +109,7 @@ def load_gains(path: str | os.PathLike) -> dict[str, Any]:
     p = Path(path)
     if not p.is_file():
         raise DataFileError(f"{p}: no such gains file")
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise DataFileError(f"{p}: not a text (UTF-8) file") from None
-    except (json.JSONDecodeError, RecursionError, ValueError) as exc:
-        raise DataFileError(f"{p}: corrupt gains file: {exc}") from None
+    doc = read_json(p, "gains file")
     if not isinstance(doc, dict) or doc.get("format") != _FORMAT:
         raise DataFileError(f"{p}: not a hystcomp gains file (missing \"format\": "
                             f"\"{_FORMAT}\")")

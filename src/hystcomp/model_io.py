@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from ._atomic import atomic_write
+from ._textio import read_json
 from .errors import DataFileError, HystcompError
 from .models import PIModel, StopPIModel
 
@@ -59,13 +60,7 @@ def _read(path) -> dict:
     p = Path(path)
     if not p.is_file():
         raise DataFileError(f"{p}: no such model file")
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise DataFileError(f"{p}: not a text (UTF-8) file") from None
-    except json.JSONDecodeError as exc:
-        raise DataFileError(f"{p}: corrupt model file: invalid JSON at line {exc.lineno}, "
-                            f"column {exc.colno} ({exc.msg})") from None
+    doc = read_json(p, "model file")
     if not isinstance(doc, dict) or doc.get("format") != _FORMAT:
         raise DataFileError(f"{p}: not a hystcomp model file (missing \"format\": "
                             f"\"{_FORMAT}\")")

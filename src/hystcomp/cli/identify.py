@@ -6,6 +6,8 @@ from pathlib import Path
 
 import click
 
+from ._common import Finite, outputs
+
 
 def _column(value: str) -> int | str:
     return int(value) if value.strip().lstrip("-").isdigit() else value
@@ -31,7 +33,8 @@ def _column(value: str) -> int | str:
 @click.option("--monotone", is_flag=True, help="Constrain the weights to >= 0 (invertible).")
 @click.option("--method", type=click.Choice(["batch", "recursive"]), default="batch",
               show_default=True, help="Closed-form batch solution or the RWLS recursion.")
-@click.option("--forgetting-factor", default=1.0, show_default=True, type=float)
+@click.option("--forgetting-factor", default=1.0, show_default=True,
+              type=Finite(0.0, 1.0, min_open=True))
 @click.option("--input-unit", default="", help="Unit of u (metadata).")
 @click.option("--output-unit", default="", help="Unit of y (metadata).")
 def identify(data, kind, operators, output, columns, t_col, u_col, y_col, header,
@@ -45,6 +48,13 @@ def identify(data, kind, operators, output, columns, t_col, u_col, y_col, header
     from ..model_io import save_model
     from ..plotting import plot_fit
 
+    if not output.strip():
+        raise click.BadParameter("the output path is empty", param_hint="-o")
+    png = Path(output).with_suffix(".png")
+    written = outputs([(output, "-o"), (png, "-o (the plot beside the model)")], [data])
+    if monotone and method != "batch":
+        raise click.BadParameter("needs --method batch (bounded least squares has no "
+                                 "recursive form)", param_hint="--monotone")
     if columns is not None:
         parts = [c.strip() for c in columns.split(",")]
         if len(parts) != 3:
@@ -53,7 +63,11 @@ def identify(data, kind, operators, output, columns, t_col, u_col, y_col, header
     cols = dict(t=_column(t_col), u=_column(u_col), y=_column(y_col))
     units = dict(input_unit=input_unit, output_unit=output_unit)
     if str(data).lower().endswith(".npz"):
-        ds = load_npz(data, **{k: str(v) for k, v in cols.items()}, **units)
+        # an NPZ file names its arrays: the default columns are the arrays t, u and y
+        ctx = click.get_current_context()
+        names = {k: k if ctx.get_parameter_source(f"{k}_col").name == "DEFAULT"
+                 and columns is None else str(v) for k, v in cols.items()}
+        ds = load_npz(data, **names, **units)
     else:
         ds = load_csv(data, **cols, header=header, **units)
     n_total = len(ds)
@@ -77,15 +91,13 @@ def identify(data, kind, operators, output, columns, t_col, u_col, y_col, header
                   "columns": {k: v for k, v in cols.items()}, "fit_settings": res.settings,
                   "fit_metrics": res.metrics,
                   "validation_metrics": lines[1][1] if len(lines) > 1 else None}
-    out = save_model(res.model, output, provenance)
     names = ("u", "y") if kind == "pi" else ("y", "u")
     fig = plot_fit(ds.t, x, target, pred, split=stop if stop < n_total else None,
                    time_unit=ds.time_unit,
                    x_label=f"{names[0]} [{input_unit if kind == 'pi' else output_unit}]",
                    target_label=f"{names[1]} [{unit}]",
                    title=f"{kind} fit, {n_ops} operators: {Path(ds.source).name}")
-    png = out.with_suffix(".png")
-    from .._atomic import atomic_write_with
-
-    atomic_write_with(png, lambda fh: fig.savefig(fh, format="png", dpi=110))
-    click.echo(f"wrote {out} and {png}")
+    with written:
+        save_model(res.model, written.stage(output), provenance)
+        fig.savefig(written.stage(png), format="png", dpi=110)
+    click.echo(f"wrote {output} and {png}")

@@ -6,7 +6,9 @@ import sys
 
 import click
 
+from .. import _interrupt
 from .._version import __version__
+from .._limits import ENV_MEMORY_LIMIT
 from ..errors import HystcompError
 from .demo import demo
 from .identify import identify
@@ -15,14 +17,24 @@ from .simulate import simulate
 from .tune import tune
 
 
+class _Stopped(Exception):
+    """Carries an :class:`~hystcomp._interrupt.Interrupted` past click's ``KeyboardInterrupt``
+    handler (which would print a blank line and turn it into ``Abort``)."""
+
+
 class _Group(click.Group):
     """A group that turns library errors into exit status 2 with a one-line message."""
 
     def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
-        except (HystcompError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        except (HystcompError, OSError) as exc:
             raise click.UsageError(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+        except MemoryError:
+            raise click.UsageError(f"out of memory; lower the problem size or set "
+                                   f"{ENV_MEMORY_LIMIT} to refuse such runs before they start")
+        except _interrupt.Interrupted as exc:
+            raise _Stopped() from exc
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
@@ -38,19 +50,42 @@ cli.add_command(simulate)
 cli.add_command(tune)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; returns the exit status (0 ok, 1 internal failure, 2 user error)."""
+def _run(argv: list[str] | None) -> int:
+    bad = [a for a in (argv or []) if "\x00" in a]
+    if bad:  # only possible in-process: an OS argument vector cannot hold NUL
+        click.echo(f"hystcomp: error: argument {bad[0]!r} contains a NUL character", err=True)
+        return 2
     try:
+        _interrupt.raise_if_pending()  # a signal during the import of the CLI
         cli.main(args=argv, prog_name="hystcomp", standalone_mode=False)
     except click.exceptions.Exit as exc:
         return int(exc.exit_code)
-    except click.Abort:
+    except (_Stopped, click.Abort) as exc:
+        if isinstance(exc.__cause__, _interrupt.Interrupted):
+            raise exc.__cause__ from None
         click.echo("Aborted.", err=True)
         return 1
     except click.ClickException as exc:
         click.echo(f"hystcomp: error: {exc.format_message()}", err=True)
         return 2
+    if _interrupt.pending() is not None:  # arrived while the outputs were moved in
+        click.echo(f"hystcomp: interrupted by {_interrupt.Interrupted(_interrupt.pending()).name}"
+                   f" after the command had finished; its outputs are complete", err=True)
+        return 128 + _interrupt.pending()
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns the exit status (0 ok, 1 internal failure, 2 user error,
+    130 / 143 interrupted by SIGINT / SIGTERM)."""
+    try:
+        with _interrupt.handlers():
+            return _run(argv)
+    except _interrupt.Interrupted as exc:
+        click.echo(f"hystcomp: interrupted by {exc.name}; nothing was written", err=True)
+        return exc.exit_status
+    finally:
+        _interrupt.clear()
 
 
 if __name__ == "__main__":  # pragma: no cover

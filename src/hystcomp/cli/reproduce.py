@@ -7,31 +7,35 @@ from pathlib import Path
 
 import click
 
+from ._common import progress
+
 
 @click.command()
 @click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path),
               default=None, help="TOML file overriding any key of the shipped default config.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("results"),
-              show_default=True, help="Output folder (replaced as a whole on success).")
+              show_default=True, help="Output folder: new, empty, or the output of an earlier "
+              "run (its files are replaced; no other file is ever removed or overwritten).")
+@click.option("--force", is_flag=True, help="Also write into a folder that holds other files "
+              "(they are kept; one named like an output is still refused).")
 @click.option("--quick", is_flag=True, help="A reduced run (fewer operators and iterations).")
-def reproduce(config_path: Path | None, out: Path, quick: bool) -> None:
+def reproduce(config_path: Path | None, out: Path, force: bool, quick: bool) -> None:
     """Reproduce Zhou et al. (2016) on the default MSMA actuator: figures 3, 7-18, the PSO
     convergence plot, results.json and report.md (this run beside the paper's table)."""
-    from tqdm import tqdm
-
-    from ..reproduce import load_config, run_study, write_outputs
+    from ..reproduce import load_config, prepare_outputs, run_study, write_outputs
 
     overrides = {"quick": True} if quick else {}
     cfg = load_config(config_path, **overrides)  # refused before any work starts
+    written = prepare_outputs(out, force)
     t0 = time.perf_counter()
-    with tqdm(total=6, desc="reproduce", unit="stage", leave=False,
-              bar_format="{desc}: {n}/{total} {bar} {elapsed} {postfix}") as bar:
-        def progress(stage: str) -> None:
+    with progress(total=6, desc="reproduce", unit="stage",
+                  bar_format="{desc}: {n}/{total} {bar} {elapsed} {postfix}") as bar:
+        def advance(stage: str) -> None:
             bar.set_postfix_str(stage)
             bar.update(1)
 
-        study = run_study(cfg, progress)
-        write_outputs(study, out, progress)
+        study = run_study(cfg, advance)
+        write_outputs(study, out, advance, written)
     res = study.simulations
     click.echo(f"{'scenario':24s} {'error rate':>11s} {'MSE [mm^2]':>12s} {'max|e| [mm]':>12s}")
     for name, r in res.items():

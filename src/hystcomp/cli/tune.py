@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-import io
 import json
 import math
 from pathlib import Path
 
 import click
+
+from ._common import SEED, Finite, check_feedforward, check_run_size, outputs, progress
 
 _METHODS = ("crossover-pso", "pso")
 
@@ -28,42 +29,56 @@ def _json_number(value: float) -> float | None:
               show_default=True, help="Optimiser.")
 @click.option("--particles", default=8, show_default=True, type=click.IntRange(min=2),
               help="Swarm size N (even for crossover-pso).")
-@click.option("--iterations", default=50, show_default=True, type=click.IntRange(min=0),
+@click.option("--iterations", default=50, show_default=True, type=click.IntRange(0, 100_000),
               help="Iterations after the initial evaluation.")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the swarm.")
-@click.option("--disturbance", default=None, type=click.FloatRange(min=0),
+@click.option("--seed", default=0, show_default=True, type=SEED, help="Seed of the swarm.")
+@click.option("--disturbance", default=None, type=Finite(min=0),
               help="Max amplitude [mm] of the random output interference (none if omitted).")
 @click.option("--duration", default=1.0, show_default=True,
-              type=click.FloatRange(min=0, min_open=True),
-              help="Reference length [s] (1 s = 10,000 samples).")
-@click.option("--n-operators", default=2000, show_default=True, type=click.IntRange(min=1),
+              type=Finite(min=0, min_open=True),
+              help="Reference length [s] (1 s = 10,000 samples; at least 10 samples).")
+@click.option("--n-operators", default=2000, show_default=True, type=click.IntRange(1, 20_000),
               help="Stop operators of an inverse identified on the fly.")
 @click.option("--out", "out_dir", required=True,
               type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
 def tune(plant_name, model_path, method, particles, iterations, seed, disturbance, duration,
          n_operators, out_dir) -> None:
     """Tune Kp, Ki, Kd; print the best gains, write convergence.png and tuning.json."""
-    from tqdm import tqdm
-
-    from .._atomic import atomic_write
+    from .._limits import check_memory, fit_bytes
     from ..model_io import load_model
+    from ..reproduce.config import load_config
+    from ..reproduce.setup import make_plant
     from ..tuning import crossover_pso, evaluate_gains, plot_convergence, pso
     from ..tuning.problems import msma_tuning_problem
 
+    written = outputs([(out_dir / "tuning.json", "--out"), (out_dir / "convergence.png",
+                                                             "--out")], [model_path])
     if method == "crossover-pso" and particles % 2:
         raise click.BadParameter(f"must be even for crossover-pso; got {particles}",
                                  param_hint="--particles")
+    ic, ts = (cfg := load_config())["identification"], cfg["plant"]["sample_time"]
+    samples = round(duration / ts)
+    if samples < 10:
+        raise click.BadParameter(f"must give at least 10 samples of {ts:g} s; got {duration!r}",
+                                 param_hint="--duration")
+    check_run_size(samples, particles, what=f"tune with {particles} particles on {samples} "
+                                            f"samples (--particles, --duration)")
     if model_path is None:
+        excitation = ic["excitation_periods"] / ic["excitation_frequency"] / ts
+        check_memory(fit_bytes(excitation, n_operators), f"identifying an inverse with "
+                     f"{n_operators} operators on {excitation:.0f} samples (--n-operators)")
         click.echo(f"no --model given: identifying an inverse model ({n_operators} stop "
                    "operators) from an excitation run of the plant")
         inverse = None
     else:
         inverse = load_model(model_path)
+        plant = make_plant(cfg, 0)
+        check_feedforward(inverse, plant.input_unit, plant.output_unit)
     problem = msma_tuning_problem(inverse, duration=duration, disturbance_amplitude=disturbance,
                                   n_operators=n_operators)
     hand_cost = evaluate_gains(problem.objective, problem.hand_gains)
     optimiser = crossover_pso if method == "crossover-pso" else pso
-    with tqdm(total=iterations, desc=method, unit="it", leave=False) as bar:
+    with progress(total=iterations, desc=method, unit="it") as bar:
         def progress(partial):
             bar.update(1)
             bar.set_postfix(best=f"{partial.fun:.3e}")
@@ -87,9 +102,9 @@ def tune(plant_name, model_path, method, particles, iterations, seed, disturbanc
         "best_history": [_json_number(v) for v in result.best_history],
         "mean_history": [_json_number(v) for v in result.mean_history],
     }
-    atomic_write(out_dir / "tuning.json", json.dumps(doc, indent=1, allow_nan=False) + "\n")
     fig = plot_convergence(result)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    atomic_write(out_dir / "convergence.png", buf.getvalue())
+    with written:
+        written.stage(out_dir / "tuning.json").write_text(
+            json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+        fig.savefig(written.stage(out_dir / "convergence.png"), format="png", dpi=120)
     click.echo(f"wrote tuning.json and convergence.png to {out_dir}")

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import lsq_linear
 
+from .._limits import check_memory, fit_bytes
 from .._validation import as_float, as_int, as_signal, as_thresholds, as_vector, check_same_length
 from ..errors import ValidationError
 from ..metrics import fit_metrics
@@ -113,6 +114,8 @@ def _fit(x, target, *, kind: str, n_operators, thresholds, span, start, stop, sa
     w = None
     if sample_weights is not None:
         w = as_vector(sample_weights, "sample_weights", owner, length=n_total)[k0:k1]
+    check_memory(fit_bytes(n_total, r.size), f"{owner} with {r.size} operators on {n_total} "
+                                              f"samples")
     bank = PlayOperatorBank(r) if kind == "pi" else StopOperatorBank(r)
     ops, _ = bank.run(xs)
     Phi = np.empty((k1 - k0, r.size + 2))

@@ -1,8 +1,8 @@
 """``hystcomp reproduce``: the paper's study end to end (config, pipeline, outputs)."""
 
 from .config import default_config, load_config
-from .outputs import results_dict, write_outputs
+from .outputs import prepare_outputs, results_dict, write_outputs
 from .pipeline import SCENARIOS, Study, run_study
 
 __all__ = ["load_config", "default_config", "run_study", "Study", "SCENARIOS", "write_outputs",
-           "results_dict"]
+           "prepare_outputs", "results_dict"]

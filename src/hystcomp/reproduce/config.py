@@ -15,7 +15,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
+from .._limits import check_memory, fit_bytes, signal_bytes
+from .._textio import read_toml
+from ..errors import ConfigError, SizeLimitError
 
 __all__ = ["load_config", "default_config", "RULES"]
 
@@ -178,22 +180,59 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
     flat = _flatten(default_config())
     if path is not None:
         p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ConfigError(f"cannot read config file {p}: {exc.strerror}") from None
-        try:
-            user = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"config file {p} is not valid TOML: {exc}") from None
+        user = read_toml(p, "config file", ConfigError)
         flat.update(_flatten(_validate(user, source=str(p))))
     if overrides:
         extra = _nest({k.replace("__", "."): v for k, v in overrides.items()})
         flat.update(_flatten(_validate(extra, source="the overrides")))
     cfg = _nest(flat)
-    low, high = cfg["tuning"]["bounds_low"], cfg["tuning"]["bounds_high"]
+    _check_together(cfg)
+    return copy.deepcopy(cfg)
+
+
+def _check_together(cfg: dict[str, Any]) -> None:
+    """The rules between keys, and the memory the study will need, on the values the run uses
+    (``quick_overrides`` applied when ``quick`` is set)."""
+    tc, ic, rc = cfg["tuning"], cfg["identification"], cfg["reference"]
+    low, high = tc["bounds_low"], tc["bounds_high"]
     for i, (lo, hi) in enumerate(zip(low, high)):
         if not lo < hi:
             raise ConfigError(f"config key tuning.bounds_low[{i}] must be < tuning.bounds_high[{i}]; "
                               f"got {lo!r} and {hi!r}")
-    return copy.deepcopy(cfg)
+    for i, g in enumerate(cfg["pid"]["hand_tuned"]):
+        if not low[i] <= g <= high[i]:
+            raise ConfigError(f"config key pid.hand_tuned[{i}] must lie inside the tuning bounds "
+                              f"[{low[i]!r}, {high[i]!r}] (the swarms start there); got {g!r}")
+    if tc["n_particles"] % 2:
+        raise ConfigError(f"config key tuning.n_particles must be even (the crossover PSO splits "
+                          f"the swarm into two halves); got {tc['n_particles']}")
+    if ic["excitation_periods"] < 2:
+        raise ConfigError(f"config key identification.excitation_periods must be >= 2 (two full "
+                          f"periods trace the major loop first); got {ic['excitation_periods']}")
+    quick = cfg["quick_overrides"] if cfg["quick"] else None
+    samples = quick["reference_samples"] if quick else rc["samples"]
+    n_ops = quick["identification_n_operators"] if quick else ic["n_operators"]
+    ts = cfg["plant"]["sample_time"]
+    skip = cfg["metrics"]["skip_periods"] / rc["frequency"] / ts
+    if not skip < samples - 1:
+        raise ConfigError(f"config key metrics.skip_periods leaves no samples to evaluate: "
+                          f"{cfg['metrics']['skip_periods']!r} periods of {rc['frequency']!r} Hz "
+                          f"are {skip:.4g} samples of the {samples}-sample reference")
+    for key, f in (("identification.excitation_frequency", ic["excitation_frequency"]),
+                   ("reference.frequency", rc["frequency"])):
+        if not f * ts <= 0.25:
+            raise ConfigError(f"config keys {key} and plant.sample_time must give at least 4 "
+                              f"samples a period; got {f!r} Hz and {ts!r} s")
+    if not cfg["interference"]["hold_time"] >= ts:
+        raise ConfigError(f"config key interference.hold_time must be >= plant.sample_time = "
+                          f"{ts!r} (one random knot per sample at most); got "
+                          f"{cfg['interference']['hold_time']!r}")
+    excitation = ic["excitation_periods"] / ic["excitation_frequency"] / ts
+    needed = (fit_bytes(excitation, n_ops) + signal_bytes(excitation)
+              + signal_bytes(samples, tc["n_particles"]))
+    try:
+        check_memory(needed, f"the configured study ({excitation:.3g} excitation samples x "
+                             f"{n_ops} operators, {samples} reference samples x "
+                             f"{tc['n_particles']} particles)")
+    except SizeLimitError as exc:
+        raise ConfigError(str(exc)) from None

@@ -75,29 +75,41 @@ def _titled(plot: Callable, result, title: str):
     return fig
 
 
+#: file stem -> figure builder (a function of the study)
+_FIGURES = {
+    "fig03_stop_operator": lambda st: fig03_stop_operator(),
+    "fig07_compensation_signal": fig07_compensation,
+    "fig08_open_loop_tracking": lambda st: _titled(plot_tracking, st.simulations["open_loop"],
+                                                   "Open loop: tracking"),
+    "fig09_open_loop_relation": lambda st: relation(st.simulations["open_loop"],
+                                                    "Open loop: input-output relation"),
+    "fig10_open_loop_error": lambda st: _titled(plot_error, st.simulations["open_loop"],
+                                                "Open loop: tracking error"),
+    "fig11_interference": fig11_interference,
+    "fig12_open_loop_disturbed_tracking": lambda st: _titled(
+        plot_tracking, st.simulations["open_loop_disturbed"],
+        "Open loop under interference: tracking"),
+    "fig13_open_loop_disturbed_error": lambda st: _titled(
+        plot_error, st.simulations["open_loop_disturbed"], "Open loop under interference: error"),
+    "fig14_hybrid_tracking": lambda st: _titled(plot_tracking, st.simulations["hybrid"],
+                                                "Hybrid (crossover-PSO gains): tracking"),
+    "fig15_hybrid_relation": lambda st: relation(st.simulations["hybrid"],
+                                                 "Hybrid: input-output relation"),
+    "fig16_hybrid_error": lambda st: _titled(plot_error, st.simulations["hybrid"],
+                                             "Hybrid: tracking error"),
+    "fig17_hybrid_disturbed_tracking": lambda st: _titled(
+        plot_tracking, st.simulations["hybrid_disturbed"], "Hybrid under interference: tracking"),
+    "fig18_hybrid_disturbed_error": lambda st: _titled(
+        plot_error, st.simulations["hybrid_disturbed"], "Hybrid under interference: error"),
+    "pso_convergence": lambda st: plot_convergence(
+        [st.tuning["crossover_pso"], st.tuning["pso"]],
+        labels=["PSO with crossover and heredity", "classical PSO"]),
+}
+
+#: The file stems of :func:`all_figures`, known before the study runs.
+FIGURE_STEMS = tuple(_FIGURES)
+
+
 def all_figures(study) -> dict[str, object]:
-    """Every figure of the reproduction, keyed by its file stem."""
-    s = study.simulations
-    return {
-        "fig03_stop_operator": fig03_stop_operator(),
-        "fig07_compensation_signal": fig07_compensation(study),
-        "fig08_open_loop_tracking": _titled(plot_tracking, s["open_loop"], "Open loop: tracking"),
-        "fig09_open_loop_relation": relation(s["open_loop"], "Open loop: input-output relation"),
-        "fig10_open_loop_error": _titled(plot_error, s["open_loop"], "Open loop: tracking error"),
-        "fig11_interference": fig11_interference(study),
-        "fig12_open_loop_disturbed_tracking": _titled(
-            plot_tracking, s["open_loop_disturbed"], "Open loop under interference: tracking"),
-        "fig13_open_loop_disturbed_error": _titled(
-            plot_error, s["open_loop_disturbed"], "Open loop under interference: error"),
-        "fig14_hybrid_tracking": _titled(plot_tracking, s["hybrid"],
-                                         "Hybrid (crossover-PSO gains): tracking"),
-        "fig15_hybrid_relation": relation(s["hybrid"], "Hybrid: input-output relation"),
-        "fig16_hybrid_error": _titled(plot_error, s["hybrid"], "Hybrid: tracking error"),
-        "fig17_hybrid_disturbed_tracking": _titled(
-            plot_tracking, s["hybrid_disturbed"], "Hybrid under interference: tracking"),
-        "fig18_hybrid_disturbed_error": _titled(
-            plot_error, s["hybrid_disturbed"], "Hybrid under interference: error"),
-        "pso_convergence": plot_convergence(
-            [study.tuning["crossover_pso"], study.tuning["pso"]],
-            labels=["PSO with crossover and heredity", "classical PSO"]),
-    }
+    """Every figure of the reproduction, keyed by its file stem (:data:`FIGURE_STEMS`)."""
+    return {stem: make(study) for stem, make in _FIGURES.items()}

@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-import io
 import json
 import platform
 from pathlib import Path
 from typing import Any
 
-from .._atomic import atomic_directory
+from .._atomic import OutputSet
 from .._version import __version__
-from .figures import all_figures
+from ..errors import ValidationError
+from .figures import FIGURE_STEMS, all_figures
 from .pipeline import SCENARIOS, Study
 
 #: Zhou et al. 2016, section 3: (error rate %, MSE) as printed (units not stated).
@@ -136,19 +136,92 @@ def report_markdown(study: Study, res: dict, figures: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(study: Study, out: str | Path, progress=None) -> Path:
-    """Write everything into ``out`` as one atomic folder replacement."""
+#: Written into every output folder: which files of the folder this command wrote.
+MARKER = ".hystcomp-reproduce.json"
+_MARKER_FORMAT = "hystcomp-reproduce-output"
+
+
+def output_names() -> list[str]:
+    """The files :func:`write_outputs` writes (the figures as PNG and SVG, results.json,
+    report.md and the marker :data:`MARKER`)."""
+    return ([f"{stem}.{ext}" for stem in FIGURE_STEMS for ext in ("png", "svg")]
+            + ["results.json", "report.md", MARKER])
+
+
+def _previous_outputs(out: Path) -> set[str]:
+    """Names listed by the marker of an earlier run in ``out`` (empty if none or unreadable)."""
+    from .._textio import read_json
+    from ..errors import DataFileError
+
+    try:
+        doc = read_json(out / MARKER, "output marker")
+    except DataFileError:
+        return set()
+    files = doc.get("files") if isinstance(doc, dict) and \
+        doc.get("format") == _MARKER_FORMAT else None
+    if not isinstance(files, list):
+        return set()
+    return {f for f in files if isinstance(f, str) and "/" not in f and f not in ("", ".", "..")}
+
+
+def prepare_outputs(out: str | Path, force: bool = False) -> OutputSet:
+    """Check the output folder ``out`` before any work; returns the set :func:`write_outputs`
+    fills.
+
+    ``out`` may be missing, empty, or a folder of an earlier run (it holds :data:`MARKER`):
+    the files listed there are replaced or, if this run does not write them again, removed.
+    A folder that holds other files is refused unless ``force``; with ``force`` those files
+    are kept as they are. A file hystcomp did not write is never removed or overwritten:
+    one with the name of an output is refused even with ``force``.
+
+    Raises
+    ------
+    ValidationError
+        Naming ``--out`` and the reason.
+    """
+    out = Path(out)
+    names = output_names()
+    if out.exists() and not out.is_dir():
+        raise ValidationError(f"--out: {out} is a file, not a folder")
+    ours: set[str] = set()
+    if out.is_dir():
+        present = {p.name for p in out.iterdir()}
+        ours = _previous_outputs(out) & present if MARKER in present else set()
+        if ours:
+            ours.add(MARKER)
+        foreign = sorted(present - ours)
+        clash = [n for n in foreign if n in names]
+        if clash:
+            raise ValidationError(f"--out: {out / clash[0]} was not written by hystcomp "
+                                  f"reproduce and would be overwritten; choose another folder")
+        if foreign and not force:
+            shown = ", ".join(foreign[:3]) + (", ..." if len(foreign) > 3 else "")
+            raise ValidationError(f"--out: {out} holds {len(foreign)} file(s) hystcomp did not "
+                                  f"write ({shown}); choose an empty or new folder, or pass "
+                                  f"--force to write beside them (they are kept)")
+    return OutputSet([(out / n, "--out") for n in names],
+                     remove=[out / n for n in sorted(ours - set(names))])
+
+
+def write_outputs(study: Study, out: str | Path, progress=None,
+                  outputs: OutputSet | None = None) -> Path:
+    """Write everything into ``out`` all-or-nothing (see :func:`prepare_outputs`, which makes
+    ``outputs`` when it is not given)."""
     say = progress or (lambda stage: None)
+    outputs = prepare_outputs(out) if outputs is None else outputs
     say("writing figures and report")
     res = results_dict(study)
     figures = all_figures(study)
-    with atomic_directory(out) as tmp:
+    out = Path(out)
+    with outputs:
         for stem, fig in figures.items():
             for ext in ("png", "svg"):
-                buf = io.BytesIO()
-                fig.savefig(buf, format=ext, dpi=120)
-                (tmp / f"{stem}.{ext}").write_bytes(buf.getvalue())
-        (tmp / "results.json").write_text(json.dumps(res, indent=2) + "\n", encoding="utf-8")
-        (tmp / "report.md").write_text(report_markdown(study, res, list(figures)),
-                                       encoding="utf-8")
-    return Path(out)
+                fig.savefig(outputs.stage(out / f"{stem}.{ext}"), format=ext, dpi=120)
+        outputs.stage(out / "results.json").write_text(json.dumps(res, indent=2) + "\n",
+                                                       encoding="utf-8")
+        outputs.stage(out / "report.md").write_text(report_markdown(study, res, list(figures)),
+                                                    encoding="utf-8")
+        marker = {"format": _MARKER_FORMAT, "files": output_names()}
+        outputs.stage(out / MARKER).write_text(json.dumps(marker, indent=1) + "\n",
+                                               encoding="utf-8")
+    return out

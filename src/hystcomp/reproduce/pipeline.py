@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 
 from ..control import HybridController, InverseFeedforward
-from ..errors import ConfigError
 from ..identification import FitResult
 from ..signals import Disturbance, Signal
 from ..simulate import SimulationResult, simulate
@@ -104,9 +103,6 @@ def run_study(config: dict[str, Any], progress: Callable[[str], None] | None = N
     interference = make_interference(cfg, seeds["interference"])
     rc = cfg["reference"]
     start = int(round(cfg["metrics"]["skip_periods"] / rc["frequency"] / ts))
-    if start >= rc["samples"] - 1:
-        raise ConfigError(f"config key metrics.skip_periods leaves no samples to evaluate; "
-                          f"got {cfg['metrics']['skip_periods']!r}")
     study = Study(cfg, seeds, data, fit, reference, interference,
                   compensation=inverse(reference.values), timings=timings)
 

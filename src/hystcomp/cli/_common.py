@@ -1,0 +1,70 @@
+"""Helpers shared by the subcommands: option types that refuse non-finite numbers, the seed
+range, output sets checked before any work, feedforward model checks and size guards."""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterable
+
+import click
+
+from .._atomic import OutputSet
+from .._limits import check_memory, signal_bytes
+
+__all__ = ["Finite", "SEED", "outputs", "check_feedforward", "check_run_size", "progress"]
+
+#: Seeds: numpy accepts any non-negative integer; 2**63 - 1 keeps ``seed + 1`` in int64.
+SEED = click.IntRange(0, 2**63 - 2)
+
+
+class Finite(click.FloatRange):
+    """A :class:`click.FloatRange` that also refuses nan and +-inf."""
+
+    name = "finite float"
+
+    def convert(self, value, param, ctx):
+        v = super().convert(value, param, ctx)
+        if not math.isfinite(v):
+            self.fail(f"{value!r} is not a finite number.", param, ctx)
+        return v
+
+
+def outputs(folder_or_files: Iterable[tuple[str | os.PathLike, str]],
+            inputs: Iterable[str | os.PathLike | None] = ()) -> OutputSet:
+    """The :class:`~hystcomp._atomic.OutputSet` of a command, checked now (before any work):
+    ``(path, option)`` pairs, and the input files they must not overwrite."""
+    return OutputSet(folder_or_files, inputs=[p for p in inputs if p is not None])
+
+
+def check_feedforward(model, plant_input_unit: str, plant_output_unit: str,
+                      option: str = "--model") -> None:
+    """Refuse an inverse model (desired output -> plant input) that cannot serve as the
+    feedforward of the plant: recorded units other than output unit -> input unit, or an
+    initial slope ``p0 <= 0`` (play form :math:`p_0 = a + \\sum_i b_i` of a stop model), which
+    moves the command against the desired output from rest."""
+    from ..errors import ConfigError
+
+    got = (getattr(model, "input_unit", ""), getattr(model, "output_unit", ""))
+    wanted = (plant_output_unit, plant_input_unit)
+    if any(g and g != w for g, w in zip(got, wanted)):
+        raise ConfigError(f"{option}: the inverse must map {wanted[0]} to {wanted[1]}; the "
+                          f"model file gives {got[0] or '?'} to {got[1] or '?'}")
+    play = model.to_play() if hasattr(model, "to_play") else model
+    p0 = getattr(play, "p0", None)
+    if p0 is not None and not p0 > 0:
+        raise ConfigError(f"{option}: the inverse model's initial slope p0 must be > 0 (a "
+                          f"feedforward that rises with the desired output); got p0 = {p0!r}")
+
+
+def check_run_size(samples: float, runs: float = 1.0, *, what: str) -> None:
+    """Size guard of closed-loop runs (:func:`hystcomp._limits.signal_bytes`)."""
+    check_memory(signal_bytes(samples, runs), what)
+
+
+def progress(**options):
+    """A tqdm bar on stderr, shown only on a terminal (so errors stay one line)."""
+    from tqdm import tqdm
+
+    return tqdm(leave=False, disable=None, **options)
+

@@ -1,0 +1,622 @@
+"""Hostile inputs to the command line: every one is refused with exit status 2, exactly one
+line on stderr, no traceback, and nothing left behind (no output, no temporary file).
+
+The cases are generated over file encodings and truncations, numeric extremes, shapes, paths,
+configuration values and cross-field rules; all run the CLI in-process and are refused before
+any work starts, so the whole file runs in seconds. Interrupts (SIGINT / SIGTERM) run the
+CLI in a subprocess: see the end of the file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from hystcomp.cli.main import main
+from hystcomp.model_io import save_model
+
+from ._plants_for_tests import demo_model
+
+import hystcomp
+
+SRC = Path(hystcomp.__file__).resolve().parents[1]
+
+
+@pytest.fixture(autouse=True)
+def memory_limit(monkeypatch):
+    """The same limit on every machine: the size cases do not depend on the RAM."""
+    monkeypatch.setenv("HYSTCOMP_MEMORY_LIMIT", "2G")
+
+
+def _tree(root: Path) -> set[str]:
+    return {str(p.relative_to(root)) for p in root.rglob("*")}
+
+
+def _run(argv: list[str]) -> tuple[int, str]:
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(argv)
+    return code, err.getvalue()
+
+
+def assert_refused(tmp: Path, argv: list[str], expect: str | None = None) -> str:
+    """Run ``hystcomp argv`` in ``tmp``: exit 2, one stderr line, no new file anywhere in tmp."""
+    before = _tree(tmp)
+    cwd = os.getcwd()
+    os.chdir(tmp)
+    try:
+        code, err = _run(argv)
+    finally:
+        os.chdir(cwd)
+    lines = err.strip().splitlines()
+    assert code == 2, (code, err)
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    after = _tree(tmp)
+    assert after == before, f"left behind: {sorted(after - before)}; removed: {before - after}"
+    if expect is not None:
+        assert expect in lines[0], lines[0]
+    return lines[0]
+
+
+# --------------------------------------------------------------------------- input files
+
+def _valid_csv(n: int = 200) -> str:
+    t = np.arange(n) * 1e-3
+    u = np.sin(2 * np.pi * 5 * t)
+    y = 0.8 * u + 0.1 * np.sign(np.cos(2 * np.pi * 5 * t))
+    rows = zip(t.tolist(), u.tolist(), y.tolist())
+    return "t,u,y\n" + "".join(f"{a!r},{b!r},{c!r}\n" for a, b, c in rows)
+
+
+VALID_CSV = _valid_csv()
+
+# (name, bytes) of CSV files that must be refused as data
+BAD_CSV: list[tuple[str, bytes]] = [
+    ("latin1", "t,u,y\n0,1,2\n1,2,3\n# \xe9t\xe9\n".encode("latin-1")
+     + "2,caf\xe9,4\n".encode("latin-1")),
+    ("latin1-header", "t,\xb5,y\n0,1,2\n1,2,3\n".encode("latin-1")),
+    ("utf16", VALID_CSV.encode("utf-16")),
+    ("utf32", VALID_CSV.encode("utf-32")),
+    ("binary-random", np.random.default_rng(1).bytes(4000)),
+    ("binary-png-magic", b"\x89PNG\r\n\x1a\n" + bytes(range(256)) * 4),
+    ("nul-bytes", b"t,u,y\n0,1,2\n1\x00,2,3\n"),
+    ("field-over-limit", b"t,u,y\n0,1,2\n1,2," + b"9" * 200_000 + b"\n"),
+    ("quoted-field-over-limit", b"t,u,y\n0,1,2\n\"" + b"x" * 200_000 + b"\",2,3\n"),
+    ("unterminated-quote", b"t,u,y\n0,1,2\n\"1,2,3\n2,3,4\n"),
+    ("empty", b""),
+    ("only-blank", b"\n\n  \n"),
+    ("header-only", b"t,u,y\n"),
+    ("one-row", b"t,u,y\n0,1,2\n"),
+    ("nan-cell", b"t,u,y\n0,1,2\n1,nan,3\n2,3,4\n"),
+    ("inf-cell", b"t,u,y\n0,1,2\n1,inf,3\n2,3,4\n"),
+    ("overflow-cell", b"t,u,y\n0,1,2\n1,1e400,3\n2,3,4\n"),
+    ("complex-cell", b"t,u,y\n0,1,2\n1,1+2j,3\n2,3,4\n"),
+    ("time-decreasing", b"t,u,y\n0,1,2\n2,2,3\n1,3,4\n"),
+    ("time-repeated", b"t,u,y\n0,1,2\n0,2,3\n1,3,4\n"),
+    ("missing-column", b"t,u,y\n0,1,2\n1,2\n2,3,4\n"),
+    ("empty-cell", b"t,u,y\n0,1,2\n1,,3\n2,3,4\n"),
+    ("text-cell", b"t,u,y\n0,1,2\n1,two,3\n2,3,4\n"),
+    ("semicolons", b"t;u;y\n0;1;2\n1;2;3\n"),
+]
+# truncations of a valid CSV that end a row early (after a delimiter or in the first cell)
+_cut = VALID_CSV.encode()
+_commas = [i + 1 for i, b in enumerate(_cut) if b == ord(",")]
+_rng = np.random.default_rng(13)
+for k, pos in enumerate(sorted(_rng.choice(_commas[2:], size=12, replace=False))):
+    BAD_CSV.append((f"truncated-after-comma-{k}", _cut[:pos]))
+
+
+@pytest.mark.parametrize("name,content", BAD_CSV, ids=[c[0] for c in BAD_CSV])
+def test_identify_refuses_bad_csv(tmp_path, name, content):
+    (tmp_path / "d.csv").write_bytes(content)
+    msg = assert_refused(tmp_path, ["identify", "d.csv", "-o", "m.json"])
+    assert "d.csv" in msg
+
+
+@pytest.mark.parametrize("name,content", BAD_CSV[:12], ids=[c[0] for c in BAD_CSV[:12]])
+def test_simulate_refuses_bad_reference_csv(tmp_path, name, content, model_file):
+    (tmp_path / "r.csv").write_bytes(content)
+    assert_refused(tmp_path, ["simulate", "--model", str(model_file), "--reference", "r.csv",
+                              "--out", "o"], "r.csv")
+
+
+def _npz(path: Path, **arrays) -> None:
+    with open(path, "wb") as fh:
+        np.savez(fh, **arrays)
+
+
+_T = np.arange(50) * 1e-3
+BAD_NPZ = {
+    "complex": dict(t=_T, u=_T * (1 + 1j), y=_T),
+    "strings": dict(t=_T, u=np.array(["a"] * 50), y=_T),
+    "bool": dict(t=_T, u=_T > 0, y=_T),
+    "two-d": dict(t=_T, u=np.ones((50, 2)), y=_T),
+    "length-mismatch": dict(t=_T, u=_T[:-1], y=_T),
+    "missing-y": dict(t=_T, u=_T),
+    "empty": dict(t=np.array([]), u=np.array([]), y=np.array([])),
+    "nan": dict(t=_T, u=np.where(_T > 0.02, np.nan, _T), y=_T),
+    "time-decreasing": dict(t=_T[::-1], u=_T, y=_T),
+    "scalar": dict(t=np.float64(1.0), u=np.float64(1.0), y=np.float64(1.0)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_NPZ))
+def test_identify_refuses_bad_npz(tmp_path, name):
+    _npz(tmp_path / "d.npz", **BAD_NPZ[name])
+    assert_refused(tmp_path, ["identify", "d.npz", "-o", "m.json"], "d.npz")
+
+
+@pytest.mark.parametrize("cut", [0, 10, 30, 100, -20, -1])
+def test_identify_refuses_truncated_npz(tmp_path, cut):
+    _npz(tmp_path / "full.npz", t=_T, u=_T, y=_T)
+    data = (tmp_path / "full.npz").read_bytes()
+    (tmp_path / "d.npz").write_bytes(data[:cut] if cut >= 0 else data[:len(data) + cut])
+    (tmp_path / "full.npz").unlink()
+    assert_refused(tmp_path, ["identify", "d.npz", "-o", "m.json"], "d.npz")
+
+
+def test_identify_reads_npz_with_keys_t_u_y_by_default(tmp_path):
+    """The default column options (0, 1, 2) mean the arrays t, u, y of an NPZ file."""
+    u = np.sin(np.linspace(0, 12, 400))
+    _npz(tmp_path / "d.npz", t=np.arange(400) * 1e-3, u=u, y=0.7 * u)
+    code, err = _run(["identify", str(tmp_path / "d.npz"), "-o", str(tmp_path / "m.json"),
+                      "--operators", "4"])
+    assert code == 0, err
+    assert (tmp_path / "m.json").is_file() and (tmp_path / "m.png").is_file()
+
+
+@pytest.fixture
+def model_file(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("model") / "model.json"
+    save_model(demo_model(), path)
+    return path
+
+
+def _model_doc() -> dict:
+    return json.loads(json.dumps({
+        "format": "hystcomp-model", "schema_version": 1, "model_type": "PIModel",
+        "linear_weight": 0.5, "thresholds": [0.0, 0.1], "weights": [0.1, 0.05],
+        "offset": 0.0, "input_unit": "T", "output_unit": "mm", "provenance": {}}))
+
+
+def _model_text(**changes) -> bytes:
+    doc = _model_doc()
+    doc.update(changes)
+    return json.dumps(doc).encode()
+
+
+_VALID_MODEL = _model_text()
+BAD_MODELS: list[tuple[str, bytes]] = [
+    ("huge-int", _VALID_MODEL.replace(b'"offset": 0.0', b'"offset": ' + b"9" * 400)),
+    ("huge-int-in-list", _VALID_MODEL.replace(b"[0.1, 0.05]", b"[0.1, " + b"7" * 5000 + b"]")),
+    ("deep-nesting", b'{"provenance": ' + b"[" * 100_000 + b"]" * 100_000 + b"}"),
+    ("deep-nesting-objects", b'{"a":' * 50_000 + b"1" + b"}" * 50_000),
+    ("deep-unclosed", b"[" * 200_000),
+    ("binary", np.random.default_rng(2).bytes(3000)),
+    ("latin1", _VALID_MODEL.replace(b'"T"', '"\xb5T"'.encode("latin-1"))),
+    ("utf16", _VALID_MODEL.decode().encode("utf-16")),
+    ("nan-literal", _VALID_MODEL.replace(b'"offset": 0.0', b'"offset": NaN')),
+    ("infinity-literal", _VALID_MODEL.replace(b"0.5", b"Infinity")),
+    ("overflow-float", _VALID_MODEL.replace(b"0.5", b"1e400")),
+    ("list-top", b"[1, 2, 3]"),
+    ("string-top", b'"hystcomp-model"'),
+    ("empty", b""),
+    ("wrong-format", _model_text(format="other")),
+    ("schema-2", _model_text(schema_version=2)),
+    ("unknown-type", _model_text(model_type="Preisach2000")),
+    ("weights-str", _model_text(weights="0.1")),
+    ("weights-len", _model_text(weights=[0.1])),
+    ("thresholds-neg", _model_text(thresholds=[-1.0, 0.1])),
+    ("thresholds-unsorted", _model_text(thresholds=[0.2, 0.1])),
+    ("thresholds-empty", _model_text(thresholds=[], weights=[])),
+    ("linear-bool", _model_text(linear_weight=True)),
+    ("units-int", _model_text(input_unit=3)),
+    ("weights-nested", _model_text(weights=[[0.1], [0.05]])),
+]
+for _k, _cut in enumerate((1, 17, 60, 120, len(_VALID_MODEL) - 1)):
+    BAD_MODELS.append((f"truncated-{_k}", _VALID_MODEL[:_cut]))
+
+
+@pytest.mark.parametrize("name,content", BAD_MODELS, ids=[c[0] for c in BAD_MODELS])
+def test_simulate_refuses_bad_model_file(tmp_path, name, content):
+    (tmp_path / "m.json").write_bytes(content)
+    assert_refused(tmp_path, ["simulate", "--plant", "pi", "--model", "m.json", "--out", "o"],
+                   "m.json")
+
+
+@pytest.mark.parametrize("name,content", BAD_MODELS[:8], ids=[c[0] for c in BAD_MODELS[:8]])
+def test_tune_refuses_bad_model_file(tmp_path, name, content):
+    (tmp_path / "m.json").write_bytes(content)
+    assert_refused(tmp_path, ["tune", "--model", "m.json", "--out", "o"], "m.json")
+
+
+# --------------------------------------------------------------------------- reproduce configs
+
+BAD_CONFIGS: list[tuple[str, bytes, str]] = [
+    ("binary", np.random.default_rng(3).bytes(2000), "c.toml"),
+    ("latin1", "[plant]\n# r\xe9glage\nsample_time = 1e-4\n".encode("latin-1"), "c.toml"),
+    ("utf16", "[plant]\nsample_time = 1e-4\n".encode("utf-16"), "c.toml"),
+    ("nul", b"[plant]\nsample_time = 1e-4\x00\n", "c.toml"),
+    ("truncated-table", b"[plant\n", "c.toml"),
+    ("truncated-value", b"[plant]\nsample_time = \n", "c.toml"),
+    ("deep-array", b"x = " + b"[" * 50_000 + b"]" * 50_000 + b"\n", "c.toml"),
+    ("huge-int", b"[reference]\nsamples = " + b"9" * 30 + b"\n", "memory"),
+    ("huge-int-digits", b"seed = " + b"9" * 5000 + b"\n", "c.toml"),
+    ("unknown-key", b"[tuning]\nn_partcles = 8\n", "n_partcles"),
+    ("odd-particles", b"[tuning]\nn_particles = 7\n", "n_particles"),
+    ("hand-gain-above-bound", b"[pid]\nhand_tuned = [5.0, 200.0, 0.0]\n", "hand_tuned"),
+    ("hand-gain-below-bound", b"[pid]\nhand_tuned = [-0.1, 200.0, 0.0]\n", "hand_tuned"),
+    ("skip-too-large", b"[metrics]\nskip_periods = 1000\n", "skip_periods"),
+    ("skip-equal-length", b"[metrics]\nskip_periods = 1.0\n", "skip_periods"),
+    ("samples-1e9", b"[reference]\nsamples = 1000000000\n", "memory"),
+    ("periods-1e9", b"[identification]\nexcitation_periods = 1000000000\n", "memory"),
+    ("periods-1", b"[identification]\nexcitation_periods = 1\n", "excitation_periods"),
+    ("sample-time-tiny", b"[plant]\nsample_time = 1e-300\n", "memory"),
+    ("hold-time-tiny", b"[interference]\nhold_time = 1e-300\n", "hold_time"),
+    ("sample-time-huge", b"[plant]\nsample_time = 1e300\n", "sample_time"),
+    ("operators-times-rows", b"[identification]\nn_operators = 20000\nexcitation_periods = "
+     b"20000\n", "memory"),
+    ("particles-times-samples", b"[tuning]\nn_particles = 1000\n[reference]\nsamples = "
+     b"100000000\n", "memory"),
+    ("bounds-crossed", b"[tuning]\nbounds_low = [3.0, 0.0, 0.0]\n", "bounds_low"),
+    ("nan", b"[plant]\nsample_time = nan\n", "sample_time"),
+    ("inf", b"[reference]\namplitude = inf\n", "amplitude"),
+    ("negative-seed", b"seed = -1\n", "seed"),
+    ("bool-for-int", b"seed = true\n", "seed"),
+    ("string-for-list", b"[pid]\nhand_tuned = \"0.3\"\n", "hand_tuned"),
+    ("table-for-value", b"[seed]\nx = 1\n", "seed"),
+    ("value-for-table", b"plant = 3\n", "plant"),
+]
+
+
+@pytest.mark.parametrize("name,content,expect", BAD_CONFIGS, ids=[c[0] for c in BAD_CONFIGS])
+def test_reproduce_refuses_bad_config_before_work(tmp_path, name, content, expect):
+    (tmp_path / "c.toml").write_bytes(content)
+    t0 = time.perf_counter()
+    assert_refused(tmp_path, ["reproduce", "--config", "c.toml", "--out", "res"], expect)
+    assert time.perf_counter() - t0 < 5.0
+
+
+def test_reproduce_refuses_missing_or_directory_config(tmp_path):
+    assert_refused(tmp_path, ["reproduce", "--config", "none.toml", "--out", "res"])
+    (tmp_path / "d.toml").mkdir()
+    assert_refused(tmp_path, ["reproduce", "--config", "d.toml", "--out", "res"])
+
+
+@settings(max_examples=40, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(key=st.sampled_from(["seed", "plant.sample_time", "identification.n_operators",
+                            "reference.samples", "tuning.n_particles", "tuning.max_iter",
+                            "metrics.skip_periods", "interference.hold_time",
+                            "identification.forgetting_factor", "reference.amplitude"]),
+       value=st.one_of(st.sampled_from(["-1", "0", "-0.0", "nan", "-inf", "inf", "1e308",
+                                        "1e-320", "'x'", "[]", "true", "{a = 1}",
+                                        "100000000000", "-100000000000"])))
+def test_reproduce_config_extremes(tmp_path_factory, key, value):
+    """Numeric extremes of one key: either accepted by the rules or refused naming the key."""
+    from hystcomp.errors import ConfigError
+    from hystcomp.reproduce import load_config
+
+    tmp = tmp_path_factory.mktemp("cfg")
+    section, _, name = key.rpartition(".")
+    text = (f"[{section}]\n" if section else "") + f"{name} = {value}\n"
+    (tmp / "c.toml").write_text(text)
+    try:
+        load_config(tmp / "c.toml")
+    except ConfigError as exc:
+        assert name in str(exc) or "memory" in str(exc) or "c.toml" in str(exc), str(exc)
+        assert "\n" not in str(exc)
+        return
+    # accepted: the same file through the CLI must then fail only for the (unwritable) output
+    (tmp / "blocker").write_text("a file")
+    assert_refused(tmp, ["reproduce", "--config", "c.toml", "--out", "blocker/res"])
+
+
+# --------------------------------------------------------------------------- arguments
+
+BAD_ARGS: list[tuple[str, list[str], str]] = [
+    ("identify-operators-1e5", ["identify", "{csv}", "-o", "m.json", "--operators", "100000"],
+     "memory"),
+    ("identify-forgetting-nan", ["identify", "{csv}", "-o", "m.json", "--forgetting-factor",
+                                 "nan"], "forgetting"),
+    ("identify-forgetting-0", ["identify", "{csv}", "-o", "m.json", "--forgetting-factor", "0"],
+     "forgetting"),
+    ("identify-forgetting-2", ["identify", "{csv}", "-o", "m.json", "--forgetting-factor", "2"],
+     "forgetting"),
+    ("identify-monotone-recursive", ["identify", "{csv}", "-o", "m.json", "--monotone",
+                                     "--method", "recursive"], "monotone"),
+    ("identify-train-tiny", ["identify", "{csv}", "-o", "m.json", "--train-fraction", "0.001"],
+     "fraction"),
+    ("identify-columns-2", ["identify", "{csv}", "-o", "m.json", "--columns", "0,1"],
+     "--columns"),
+    ("identify-column-name", ["identify", "{csv}", "-o", "m.json", "--u-col", "volts"],
+     "volts"),
+    ("identify-column-out-of-range", ["identify", "{csv}", "-o", "m.json", "--y-col", "7"],
+     "column 7"),
+    ("identify-no-header-names", ["identify", "{csv}", "-o", "m.json", "--no-header"],
+     "not a number"),
+    ("identify-huge-column", ["identify", "{csv}", "-o", "m.json", "--t-col", "9" * 30],
+     "column"),
+    ("simulate-sample-time-1e-10", ["simulate", "--model", "{model}", "--sample-time", "1e-10",
+                                    "--out", "o"], "memory"),
+    ("simulate-duration-1e9", ["simulate", "--model", "{model}", "--duration", "1e9", "--out",
+                               "o"], "memory"),
+    ("simulate-duration-inf", ["simulate", "--model", "{model}", "--duration", "inf", "--out",
+                               "o"], "--duration"),
+    ("simulate-duration-nan", ["simulate", "--model", "{model}", "--duration", "nan", "--out",
+                               "o"], "--duration"),
+    ("simulate-kp-nan", ["simulate", "--model", "{model}", "--kp", "nan", "--out", "o"], "--kp"),
+    ("simulate-ki-inf", ["simulate", "--model", "{model}", "--ki", "inf", "--out", "o"], "--ki"),
+    ("simulate-kd-ninf", ["simulate", "--model", "{model}", "--kd", "-inf", "--out", "o"],
+     "--kd"),
+    ("simulate-minimum-nan", ["simulate", "--model", "{model}", "--minimum", "nan", "--out",
+                              "o"], "--minimum"),
+    ("simulate-amplitude-inf", ["simulate", "--model", "{model}", "--amplitude", "inf",
+                                "--out", "o"], "--amplitude"),
+    ("simulate-frequency-inf", ["simulate", "--model", "{model}", "--frequency", "inf",
+                                "--out", "o"], "--frequency"),
+    ("simulate-sample-time-inf", ["simulate", "--model", "{model}", "--sample-time", "inf",
+                                  "--out", "o"], "--sample-time"),
+    ("simulate-sample-over-duration", ["simulate", "--model", "{model}", "--sample-time", "10",
+                                       "--out", "o"], "sample"),
+    ("simulate-disturbance-nan", ["simulate", "--model", "{model}", "--disturbance", "nan",
+                                  "--out", "o"], "--disturbance"),
+    ("simulate-disturbance-inf", ["simulate", "--model", "{model}", "--disturbance", "inf",
+                                  "--out", "o"], "--disturbance"),
+    ("simulate-seed-negative", ["simulate", "--model", "{model}", "--disturbance", "0.01",
+                                "--seed", "-5", "--out", "o"], "--seed"),
+    ("simulate-seed-huge", ["simulate", "--model", "{model}", "--seed", "9" * 40, "--out", "o"],
+     "--seed"),
+    ("simulate-skip-all", ["simulate", "--model", "{model}", "--skip", "10000", "--out", "o"],
+     "--skip"),
+    ("simulate-skip-huge", ["simulate", "--model", "{model}", "--skip", "9" * 30, "--out", "o"],
+     "--skip"),
+    ("simulate-wrong-units", ["simulate", "--model", "{model_v}", "--out", "o"], "--model"),
+    ("tune-duration-1e6", ["tune", "--duration", "1e6", "--out", "o"], "memory"),
+    ("tune-duration-inf", ["tune", "--duration", "inf", "--out", "o"], "--duration"),
+    ("tune-duration-tiny", ["tune", "--duration", "1e-9", "--out", "o"], "--duration"),
+    ("tune-particles-odd", ["tune", "--particles", "7", "--out", "o"], "--particles"),
+    ("tune-particles-huge", ["tune", "--particles", "10000000", "--out", "o"], "memory"),
+    ("tune-operators-huge", ["tune", "--n-operators", "20000", "--out", "o"], "memory"),
+    ("tune-operators-over-range", ["tune", "--n-operators", "1000000", "--out", "o"],
+     "--n-operators"),
+    ("tune-disturbance-inf", ["tune", "--disturbance", "inf", "--out", "o"], "--disturbance"),
+    ("tune-disturbance-nan", ["tune", "--disturbance", "nan", "--out", "o"], "--disturbance"),
+    ("tune-seed-negative", ["tune", "--seed", "-1", "--out", "o"], "--seed"),
+    ("tune-iterations-huge", ["tune", "--iterations", "9" * 20, "--out", "o"], "--iterations"),
+    ("tune-model-wrong-units", ["tune", "--model", "{model_v}", "--out", "o"], "--model"),
+    ("tune-model-p0-negative", ["tune", "--model", "{model_neg}", "--out", "o"], "--model"),
+    ("tune-model-forward-units", ["tune", "--model", "{model}", "--out", "o"], "--model"),
+    ("demo-operators-0", ["demo", "--operators", "0"], "--operators"),
+    ("unknown-command", ["fly"], "fly"),
+    ("unknown-option", ["identify", "--bogus"], "--bogus"),
+]
+
+
+@pytest.fixture
+def inputs(tmp_path, model_file):
+    """Files the argument cases refer to, all inside ``tmp_path``."""
+    (tmp_path / "d.csv").write_text(VALID_CSV)
+    m = demo_model()
+    from hystcomp.models import PIModel
+
+    save_model(PIModel(m.p0, m.thresholds, m.weights, input_unit="V", output_unit="um"),
+               tmp_path / "mv.json")
+    from hystcomp.models import StopPIModel
+
+    save_model(StopPIModel(-0.2, [0.0, 0.1], [0.05, 0.05], input_unit="mm", output_unit="T"),
+               tmp_path / "mneg.json")
+    return {"csv": "d.csv", "model": str(model_file), "model_v": "mv.json",
+            "model_neg": "mneg.json"}
+
+
+@pytest.mark.parametrize("name,argv,expect", BAD_ARGS, ids=[c[0] for c in BAD_ARGS])
+def test_bad_arguments_are_refused_before_work(tmp_path, inputs, name, argv, expect):
+    argv = [a.format(**inputs) for a in argv]
+    t0 = time.perf_counter()
+    assert_refused(tmp_path, argv, expect)
+    assert time.perf_counter() - t0 < 5.0
+
+
+# --------------------------------------------------------------------------- output paths
+
+def _path_case(tmp: Path, name: str) -> list[str]:
+    """Set up the output-path case ``name`` in ``tmp``; return the argv."""
+    (tmp / "d.csv").write_text(VALID_CSV)
+    ident = ["identify", "d.csv", "--operators", "3"]
+    if name == "identify-o-png":
+        return ident + ["-o", "model.png"]
+    if name == "identify-o-under-file":
+        (tmp / "existing_file").write_text("user data")
+        return ident + ["-o", "existing_file/m.json"]
+    if name == "identify-o-is-dir":
+        (tmp / "m.json").mkdir()
+        return ident + ["-o", "m.json"]
+    if name == "identify-plot-is-dir":
+        (tmp / "m.png").mkdir()
+        return ident + ["-o", "m.json"]
+    if name == "identify-o-is-input":
+        return ident + ["-o", "d.csv"]
+    if name == "identify-o-empty":
+        return ident + ["-o", ""]
+    if name == "identify-o-nul":
+        return ident + ["-o", "m\x00.json"]
+    if name == "identify-o-too-long":
+        return ident + ["-o", "m" * 300 + ".json"]
+    if name == "identify-readonly-parent":
+        (tmp / "ro").mkdir()
+        (tmp / "ro").chmod(0o555)
+        return ident + ["-o", "ro/m.json"]
+    if name == "identify-parent-under-file":
+        (tmp / "f").write_text("x")
+        return ident + ["-o", "f/a/b/m.json"]
+    model = tmp / "mm.json"
+    save_model(demo_model(), model)
+    sim = ["simulate", "--plant", "pi", "--model", "mm.json", "--duration", "0.01"]
+    if name == "simulate-out-is-file":
+        (tmp / "o").write_text("x")
+        return sim + ["--out", "o"]
+    if name == "simulate-plot-is-dir":
+        (tmp / "o" / "loop.png").mkdir(parents=True)
+        return sim + ["--out", "o"]
+    if name == "simulate-csv-is-dir":
+        (tmp / "o" / "signals.csv").mkdir(parents=True)
+        return sim + ["--out", "o"]
+    if name == "simulate-readonly-out":
+        (tmp / "o").mkdir()
+        (tmp / "o").chmod(0o555)
+        return sim + ["--out", "o"]
+    if name == "simulate-out-under-file":
+        (tmp / "f").write_text("x")
+        return sim + ["--out", "f/o"]
+    if name == "tune-out-is-file":
+        (tmp / "o").write_text("x")
+        return ["tune", "--out", "o"]
+    if name == "tune-json-is-dir":
+        (tmp / "o" / "tuning.json").mkdir(parents=True)
+        return ["tune", "--out", "o"]
+    if name == "tune-readonly-parent":
+        (tmp / "ro").mkdir()
+        (tmp / "ro").chmod(0o555)
+        return ["tune", "--out", "ro/o"]
+    if name == "reproduce-out-is-file":
+        (tmp / "res").write_text("x")
+        return ["reproduce", "--quick", "--out", "res"]
+    if name == "reproduce-out-user-folder":
+        (tmp / "res").mkdir()
+        (tmp / "res" / "thesis.tex").write_text("years of work")
+        return ["reproduce", "--quick", "--out", "res"]
+    if name == "reproduce-force-name-clash":
+        (tmp / "res").mkdir()
+        (tmp / "res" / "report.md").write_text("my own report")
+        return ["reproduce", "--quick", "--force", "--out", "res"]
+    if name == "reproduce-readonly-parent":
+        (tmp / "ro").mkdir()
+        (tmp / "ro").chmod(0o555)
+        return ["reproduce", "--quick", "--out", "ro/res"]
+    if name == "reproduce-out-under-file":
+        (tmp / "f").write_text("x")
+        return ["reproduce", "--quick", "--out", "f/res"]
+    raise AssertionError(name)
+
+
+PATH_CASES = ["identify-o-png", "identify-o-under-file", "identify-o-is-dir",
+              "identify-plot-is-dir", "identify-o-is-input", "identify-o-empty",
+              "identify-o-nul", "identify-o-too-long", "identify-readonly-parent",
+              "identify-parent-under-file", "simulate-out-is-file", "simulate-plot-is-dir",
+              "simulate-csv-is-dir", "simulate-readonly-out", "simulate-out-under-file",
+              "tune-out-is-file", "tune-json-is-dir", "tune-readonly-parent",
+              "reproduce-out-is-file", "reproduce-out-user-folder",
+              "reproduce-force-name-clash", "reproduce-readonly-parent",
+              "reproduce-out-under-file"]
+
+
+@pytest.mark.parametrize("name", PATH_CASES)
+def test_colliding_or_unwritable_outputs_are_refused_before_work(tmp_path, name):
+    if os.geteuid() == 0 and ("readonly" in name):
+        pytest.skip("root writes into read-only folders")
+    argv = _path_case(tmp_path, name)
+    t0 = time.perf_counter()
+    try:
+        assert_refused(tmp_path, argv)
+    finally:
+        for p in tmp_path.rglob("*"):
+            if p.is_dir():
+                p.chmod(0o755)
+    assert time.perf_counter() - t0 < 5.0
+    for p in tmp_path.rglob("*"):
+        if p.is_file() and p.name in ("existing_file", "f", "o", "res", "thesis.tex",
+                                      "report.md"):
+            assert p.read_text() in ("user data", "x", "years of work", "my own report")
+
+
+# --------------------------------------------------------------------------- hypothesis
+
+@settings(max_examples=30, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.binary(min_size=0, max_size=400))
+def test_identify_random_bytes(tmp_path_factory, data):
+    """Random bytes as a CSV: refused with one line (or, rarely, a valid record)."""
+    tmp = tmp_path_factory.mktemp("rb")
+    (tmp / "d.csv").write_bytes(data)
+    before = _tree(tmp)
+    cwd = os.getcwd()
+    os.chdir(tmp)
+    try:
+        code, err = _run(["identify", "d.csv", "-o", "m.json", "--operators", "2"])
+    finally:
+        os.chdir(cwd)
+    assert code in (0, 2) and "Traceback" not in err
+    if code == 2:
+        assert len(err.strip().splitlines()) == 1 and _tree(tmp) == before
+
+
+@settings(max_examples=30, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(cut=st.integers(0, len(_VALID_MODEL) - 2),
+       junk=st.binary(max_size=8))
+def test_model_file_truncated_anywhere(tmp_path_factory, cut, junk):
+    """A model file cut anywhere (plus junk) is refused naming the file."""
+    tmp = tmp_path_factory.mktemp("mt")
+    (tmp / "m.json").write_bytes(_VALID_MODEL[:cut] + junk)
+    assert_refused(tmp, ["simulate", "--plant", "pi", "--model", "m.json", "--out", "o"],
+                   "m.json")
+
+
+# --------------------------------------------------------------------------- umask
+
+def test_outputs_honour_the_umask(tmp_path):
+    (tmp_path / "d.csv").write_text(VALID_CSV)
+    old = os.umask(0o027)
+    try:
+        code, err = _run(["identify", str(tmp_path / "d.csv"), "--operators", "3", "-o",
+                          str(tmp_path / "new" / "m.json")])
+    finally:
+        os.umask(old)
+    assert code == 0, err
+    assert (tmp_path / "new" / "m.json").stat().st_mode & 0o777 == 0o640
+    assert (tmp_path / "new" / "m.png").stat().st_mode & 0o777 == 0o640
+    assert (tmp_path / "new").stat().st_mode & 0o777 == 0o750
+
+
+# --------------------------------------------------------------------------- interrupts
+
+def _spawn(argv: list[str], cwd: Path) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=str(SRC))
+    return subprocess.Popen([sys.executable, "-m", "hystcomp", *argv], cwd=cwd, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+@pytest.mark.parametrize("sig,delay", [(signal.SIGINT, 0.05), (signal.SIGINT, 0.6),
+                                       (signal.SIGINT, 2.5), (signal.SIGTERM, 0.3),
+                                       (signal.SIGTERM, 3.0)])
+def test_interrupt_reproduce_quick(tmp_path, sig, delay):
+    """SIGINT / SIGTERM during import, compilation or the run: exit 130 / 143 within 5 s,
+    one line on stderr, no traceback, nothing left in the working folder."""
+    proc = _spawn(["reproduce", "--quick", "--out", "res"], tmp_path)
+    time.sleep(delay)
+    proc.send_signal(sig)
+    t0 = time.perf_counter()
+    try:
+        _, err = proc.communicate(timeout=10)
+    finally:
+        proc.kill()
+    waited = time.perf_counter() - t0
+    err = err.decode()
+    assert proc.returncode == 128 + sig, (proc.returncode, err)
+    assert waited < 5.0
+    assert "Traceback" not in err and len(err.strip().splitlines()) <= 1, err
+    assert list(tmp_path.iterdir()) == []
