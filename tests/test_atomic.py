@@ -1,10 +1,14 @@
-"""Atomic writes leave either the old or the new content, never a partial file or folder."""
+"""Atomic writes leave either the old or the new content, never a partial file or set of
+files; new files get the mode of the umask."""
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
-from hystcomp._atomic import atomic_directory, atomic_write, atomic_write_with
+from hystcomp._atomic import OutputSet, atomic_write, atomic_write_with, new_file_mode
+from hystcomp.errors import ValidationError
 
 
 def test_atomic_write_replaces_and_failure_keeps_old(tmp_path):
@@ -22,17 +26,67 @@ def test_atomic_write_replaces_and_failure_keeps_old(tmp_path):
     assert sorted(p.name for p in target.parent.iterdir()) == ["model.json"]
 
 
-def test_atomic_directory(tmp_path):
-    out = tmp_path / "results"
-    with atomic_directory(out) as d:
-        (d / "a.txt").write_text("1")
-    assert (out / "a.txt").read_text() == "1"
+def test_output_set_moves_all_in_or_nothing(tmp_path):
+    out = tmp_path / "new" / "results"
+    a, b = out / "a.txt", out / "b.txt"
+    with OutputSet([(a, "--out"), (b, "--out")]) as outs:
+        outs.stage(a).write_text("1")
+        outs.stage(b).write_text("2")
+        assert not out.exists()  # nothing is visible before the end
+    assert a.read_text() == "1" and b.read_text() == "2"
     with pytest.raises(KeyboardInterrupt):
-        with atomic_directory(out) as d:
-            (d / "b.txt").write_text("2")
+        with OutputSet([(a, "--out"), (b, "--out")]) as outs:
+            outs.stage(a).write_text("new 1")
             raise KeyboardInterrupt
-    assert sorted(p.name for p in out.iterdir()) == ["a.txt"]
-    with atomic_directory(out) as d:
-        (d / "c.txt").write_text("3")
-    assert sorted(p.name for p in out.iterdir()) == ["c.txt"]
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
+    assert a.read_text() == "1" and b.read_text() == "2"
+    with pytest.raises(RuntimeError, match="not written"):
+        with OutputSet([(a, "--out"), (b, "--out")]) as outs:
+            outs.stage(a).write_text("new 1")
+    assert a.read_text() == "1"
+    assert sorted(p.name for p in out.iterdir()) == ["a.txt", "b.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["new"]
+
+
+def test_output_set_removes_only_the_listed_files(tmp_path):
+    (tmp_path / "old.txt").write_text("an earlier output")
+    (tmp_path / "user.txt").write_text("mine")
+    with OutputSet([(tmp_path / "a.txt", "-o")], remove=[tmp_path / "old.txt"]) as outs:
+        outs.stage(tmp_path / "a.txt").write_text("1")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "user.txt"]
+
+
+@pytest.mark.parametrize("targets, inputs, message", [
+    ([("m.json", "-o"), ("m.json", "-o (plot)")], [], "would overwrite the other output"),
+    ([("./d/../m.json", "-o"), ("m.json", "-o (plot)")], [], "would overwrite the other output"),
+    ([("data.csv", "-o")], ["data.csv"], "would overwrite the input"),
+    ([("folder", "-o")], [], "is an existing folder"),
+    ([("file/m.json", "-o")], [], "file is a file, not a folder"),
+    ([("file/a/b/m.json", "-o")], [], "file is a file, not a folder"),
+    ([("", "-o")], [], "empty"),
+    ([("m\x00.json", "-o")], [], "NUL"),
+    ([("x" * 300, "-o")], [], "longer than"),
+])
+def test_output_set_refuses_before_work(tmp_path, monkeypatch, targets, inputs, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "d").mkdir()
+    (tmp_path / "file").write_text("x")
+    (tmp_path / "data.csv").write_text("t,u,y")
+    with pytest.raises(ValidationError, match=message):
+        OutputSet(targets, inputs=inputs)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d", "data.csv", "file", "folder"]
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077, 0o002])
+def test_files_get_the_umask_mode(tmp_path, umask):
+    old = os.umask(umask)
+    try:
+        atomic_write(tmp_path / "one" / "a.txt", "1")
+        with OutputSet([(tmp_path / "two" / "b.txt", "-o")]) as outs:
+            atomic_write(outs.stage(tmp_path / "two" / "b.txt"), "2")  # mkstemp: 0600
+    finally:
+        os.umask(old)
+    assert new_file_mode() == 0o666 & ~old
+    for f in (tmp_path / "one" / "a.txt", tmp_path / "two" / "b.txt"):
+        assert f.stat().st_mode & 0o777 == 0o666 & ~umask
+    assert (tmp_path / "two").stat().st_mode & 0o777 == 0o777 & ~umask

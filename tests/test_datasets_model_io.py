@@ -87,7 +87,7 @@ def test_model_round_trip_is_exact(tmp_path, model):
 def test_load_model_refuses_bad_files(tmp_path):
     good = json.loads(save_model(PIModel(1.0, [0.0], [1.0]), tmp_path / "g.json").read_text())
     cases = {
-        "corrupt": ("{not json", r"invalid JSON at line 1"),
+        "corrupt": ("{not json", r"line 1, column 2: invalid JSON"),
         "format": (json.dumps({"a": 1}), "not a hystcomp model file"),
         "version": (json.dumps({**good, "schema_version": 99}), "incompatible schema_version 99"),
         "type": (json.dumps({**good, "model_type": "Preisach"}), "unknown model_type 'Preisach'"),

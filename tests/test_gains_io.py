@@ -70,7 +70,7 @@ def test_load_refuses_bad_fields(tmp_path, mutate, match):
 def test_load_refuses_missing_corrupt_and_binary(tmp_path):
     with pytest.raises(DataFileError, match="no such gains file"):
         load_gains(tmp_path / "absent.json")
-    with pytest.raises(DataFileError, match="corrupt gains file"):
+    with pytest.raises(DataFileError, match="line 1, column 2: invalid JSON"):
         load_gains(_write(tmp_path, "{not json"))
     (tmp_path / "b.json").write_bytes(b"\xff\xfe\x00")
     with pytest.raises(DataFileError, match="not a text"):

@@ -354,36 +354,21 @@ BAD_ARGS: list[tuple[str, list[str], str]] = [
                                     "--out", "o"], "memory"),
     ("simulate-duration-1e9", ["simulate", "--model", "{model}", "--duration", "1e9", "--out",
                                "o"], "memory"),
-    ("simulate-duration-inf", ["simulate", "--model", "{model}", "--duration", "inf", "--out",
-                               "o"], "--duration"),
-    ("simulate-duration-nan", ["simulate", "--model", "{model}", "--duration", "nan", "--out",
-                               "o"], "--duration"),
-    ("simulate-kp-nan", ["simulate", "--model", "{model}", "--kp", "nan", "--out", "o"], "--kp"),
-    ("simulate-ki-inf", ["simulate", "--model", "{model}", "--ki", "inf", "--out", "o"], "--ki"),
-    ("simulate-kd-ninf", ["simulate", "--model", "{model}", "--kd", "-inf", "--out", "o"],
-     "--kd"),
-    ("simulate-minimum-nan", ["simulate", "--model", "{model}", "--minimum", "nan", "--out",
-                              "o"], "--minimum"),
-    ("simulate-amplitude-inf", ["simulate", "--model", "{model}", "--amplitude", "inf",
-                                "--out", "o"], "--amplitude"),
-    ("simulate-frequency-inf", ["simulate", "--model", "{model}", "--frequency", "inf",
-                                "--out", "o"], "--frequency"),
-    ("simulate-sample-time-inf", ["simulate", "--model", "{model}", "--sample-time", "inf",
-                                  "--out", "o"], "--sample-time"),
     ("simulate-sample-over-duration", ["simulate", "--model", "{model}", "--sample-time", "10",
                                        "--out", "o"], "sample"),
-    ("simulate-disturbance-nan", ["simulate", "--model", "{model}", "--disturbance", "nan",
-                                  "--out", "o"], "--disturbance"),
-    ("simulate-disturbance-inf", ["simulate", "--model", "{model}", "--disturbance", "inf",
-                                  "--out", "o"], "--disturbance"),
-    ("simulate-seed-negative", ["simulate", "--model", "{model}", "--disturbance", "0.01",
-                                "--seed", "-5", "--out", "o"], "--seed"),
-    ("simulate-seed-huge", ["simulate", "--model", "{model}", "--seed", "9" * 40, "--out", "o"],
-     "--seed"),
-    ("simulate-skip-all", ["simulate", "--model", "{model}", "--skip", "10000", "--out", "o"],
-     "--skip"),
-    ("simulate-skip-huge", ["simulate", "--model", "{model}", "--skip", "9" * 30, "--out", "o"],
-     "--skip"),
+    ("simulate-disturbance-seed-negative", ["simulate", "--model", "{model}", "--disturbance",
+                                            "0.01", "--seed", "-5", "--out", "o"], "--seed"),
+]
+# one bad value of one simulate option: (option, value)
+_SIMULATE_VALUES = [("duration", "inf"), ("duration", "nan"), ("kp", "nan"), ("ki", "inf"),
+                    ("kd", "-inf"), ("minimum", "nan"), ("amplitude", "inf"),
+                    ("frequency", "inf"), ("sample-time", "inf"), ("disturbance", "nan"),
+                    ("disturbance", "inf"), ("seed", "9" * 40), ("skip", "10000"),
+                    ("skip", "9" * 30)]
+BAD_ARGS += [(f"simulate-{opt}-{value[:6]}", ["simulate", "--model", "{model}", f"--{opt}", value,
+                                             "--out", "o"], f"--{opt}")
+             for opt, value in _SIMULATE_VALUES]
+BAD_ARGS += [
     ("simulate-wrong-units", ["simulate", "--model", "{model_v}", "--out", "o"], "--model"),
     ("tune-duration-1e6", ["tune", "--duration", "1e6", "--out", "o"], "memory"),
     ("tune-duration-inf", ["tune", "--duration", "inf", "--out", "o"], "--duration"),
@@ -433,102 +418,59 @@ def test_bad_arguments_are_refused_before_work(tmp_path, inputs, name, argv, exp
 
 # --------------------------------------------------------------------------- output paths
 
-def _path_case(tmp: Path, name: str) -> list[str]:
-    """Set up the output-path case ``name`` in ``tmp``; return the argv."""
+_IDENT = ["identify", "d.csv", "--operators", "3"]
+_SIM = ["simulate", "--plant", "pi", "--model", "mm.json", "--duration", "0.01"]
+_REPRO = ["reproduce", "--quick"]
+#: name -> (what to create first: "path" a file, "path/" a folder, "path/!" a read-only
+#: folder; the argv)
+PATH_CASES = {
+    "identify-o-png": ([], _IDENT + ["-o", "model.png"]),
+    "identify-o-under-file": (["existing_file"], _IDENT + ["-o", "existing_file/m.json"]),
+    "identify-o-is-dir": (["m.json/"], _IDENT + ["-o", "m.json"]),
+    "identify-plot-is-dir": (["m.png/"], _IDENT + ["-o", "m.json"]),
+    "identify-o-is-input": ([], _IDENT + ["-o", "d.csv"]),
+    "identify-o-empty": ([], _IDENT + ["-o", ""]),
+    "identify-o-nul": ([], _IDENT + ["-o", "m\x00.json"]),
+    "identify-o-too-long": ([], _IDENT + ["-o", "m" * 300 + ".json"]),
+    "identify-readonly-parent": (["ro/!"], _IDENT + ["-o", "ro/m.json"]),
+    "identify-parent-under-file": (["f"], _IDENT + ["-o", "f/a/b/m.json"]),
+    "simulate-out-is-file": (["o"], _SIM + ["--out", "o"]),
+    "simulate-plot-is-dir": (["o/loop.png/"], _SIM + ["--out", "o"]),
+    "simulate-csv-is-dir": (["o/signals.csv/"], _SIM + ["--out", "o"]),
+    "simulate-readonly-out": (["o/!"], _SIM + ["--out", "o"]),
+    "simulate-out-under-file": (["f"], _SIM + ["--out", "f/o"]),
+    "tune-out-is-file": (["o"], ["tune", "--out", "o"]),
+    "tune-json-is-dir": (["o/tuning.json/"], ["tune", "--out", "o"]),
+    "tune-readonly-parent": (["ro/!"], ["tune", "--out", "ro/o"]),
+    "reproduce-out-is-file": (["res"], _REPRO + ["--out", "res"]),
+    "reproduce-out-user-folder": (["res/thesis.tex"], _REPRO + ["--out", "res"]),
+    "reproduce-force-name-clash": (["res/report.md"], _REPRO + ["--force", "--out", "res"]),
+    "reproduce-readonly-parent": (["ro/!"], _REPRO + ["--out", "ro/res"]),
+    "reproduce-out-under-file": (["f"], _REPRO + ["--out", "f/res"]),
+}
+USER_TEXT = "a file of the user"
+
+
+def _make(tmp: Path, specs: list[str]) -> None:
     (tmp / "d.csv").write_text(VALID_CSV)
-    ident = ["identify", "d.csv", "--operators", "3"]
-    if name == "identify-o-png":
-        return ident + ["-o", "model.png"]
-    if name == "identify-o-under-file":
-        (tmp / "existing_file").write_text("user data")
-        return ident + ["-o", "existing_file/m.json"]
-    if name == "identify-o-is-dir":
-        (tmp / "m.json").mkdir()
-        return ident + ["-o", "m.json"]
-    if name == "identify-plot-is-dir":
-        (tmp / "m.png").mkdir()
-        return ident + ["-o", "m.json"]
-    if name == "identify-o-is-input":
-        return ident + ["-o", "d.csv"]
-    if name == "identify-o-empty":
-        return ident + ["-o", ""]
-    if name == "identify-o-nul":
-        return ident + ["-o", "m\x00.json"]
-    if name == "identify-o-too-long":
-        return ident + ["-o", "m" * 300 + ".json"]
-    if name == "identify-readonly-parent":
-        (tmp / "ro").mkdir()
-        (tmp / "ro").chmod(0o555)
-        return ident + ["-o", "ro/m.json"]
-    if name == "identify-parent-under-file":
-        (tmp / "f").write_text("x")
-        return ident + ["-o", "f/a/b/m.json"]
-    model = tmp / "mm.json"
-    save_model(demo_model(), model)
-    sim = ["simulate", "--plant", "pi", "--model", "mm.json", "--duration", "0.01"]
-    if name == "simulate-out-is-file":
-        (tmp / "o").write_text("x")
-        return sim + ["--out", "o"]
-    if name == "simulate-plot-is-dir":
-        (tmp / "o" / "loop.png").mkdir(parents=True)
-        return sim + ["--out", "o"]
-    if name == "simulate-csv-is-dir":
-        (tmp / "o" / "signals.csv").mkdir(parents=True)
-        return sim + ["--out", "o"]
-    if name == "simulate-readonly-out":
-        (tmp / "o").mkdir()
-        (tmp / "o").chmod(0o555)
-        return sim + ["--out", "o"]
-    if name == "simulate-out-under-file":
-        (tmp / "f").write_text("x")
-        return sim + ["--out", "f/o"]
-    if name == "tune-out-is-file":
-        (tmp / "o").write_text("x")
-        return ["tune", "--out", "o"]
-    if name == "tune-json-is-dir":
-        (tmp / "o" / "tuning.json").mkdir(parents=True)
-        return ["tune", "--out", "o"]
-    if name == "tune-readonly-parent":
-        (tmp / "ro").mkdir()
-        (tmp / "ro").chmod(0o555)
-        return ["tune", "--out", "ro/o"]
-    if name == "reproduce-out-is-file":
-        (tmp / "res").write_text("x")
-        return ["reproduce", "--quick", "--out", "res"]
-    if name == "reproduce-out-user-folder":
-        (tmp / "res").mkdir()
-        (tmp / "res" / "thesis.tex").write_text("years of work")
-        return ["reproduce", "--quick", "--out", "res"]
-    if name == "reproduce-force-name-clash":
-        (tmp / "res").mkdir()
-        (tmp / "res" / "report.md").write_text("my own report")
-        return ["reproduce", "--quick", "--force", "--out", "res"]
-    if name == "reproduce-readonly-parent":
-        (tmp / "ro").mkdir()
-        (tmp / "ro").chmod(0o555)
-        return ["reproduce", "--quick", "--out", "ro/res"]
-    if name == "reproduce-out-under-file":
-        (tmp / "f").write_text("x")
-        return ["reproduce", "--quick", "--out", "f/res"]
-    raise AssertionError(name)
-
-
-PATH_CASES = ["identify-o-png", "identify-o-under-file", "identify-o-is-dir",
-              "identify-plot-is-dir", "identify-o-is-input", "identify-o-empty",
-              "identify-o-nul", "identify-o-too-long", "identify-readonly-parent",
-              "identify-parent-under-file", "simulate-out-is-file", "simulate-plot-is-dir",
-              "simulate-csv-is-dir", "simulate-readonly-out", "simulate-out-under-file",
-              "tune-out-is-file", "tune-json-is-dir", "tune-readonly-parent",
-              "reproduce-out-is-file", "reproduce-out-user-folder",
-              "reproduce-force-name-clash", "reproduce-readonly-parent",
-              "reproduce-out-under-file"]
+    save_model(demo_model(), tmp / "mm.json")
+    for spec in specs:
+        path = tmp / spec.rstrip("/!")
+        if spec.endswith(("/", "!")):
+            path.mkdir(parents=True)
+            if spec.endswith("!"):
+                path.chmod(0o555)
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(USER_TEXT)
 
 
 @pytest.mark.parametrize("name", PATH_CASES)
 def test_colliding_or_unwritable_outputs_are_refused_before_work(tmp_path, name):
     if os.geteuid() == 0 and ("readonly" in name):
         pytest.skip("root writes into read-only folders")
-    argv = _path_case(tmp_path, name)
+    specs, argv = PATH_CASES[name]
+    _make(tmp_path, specs)
     t0 = time.perf_counter()
     try:
         assert_refused(tmp_path, argv)
@@ -537,10 +479,9 @@ def test_colliding_or_unwritable_outputs_are_refused_before_work(tmp_path, name)
             if p.is_dir():
                 p.chmod(0o755)
     assert time.perf_counter() - t0 < 5.0
-    for p in tmp_path.rglob("*"):
-        if p.is_file() and p.name in ("existing_file", "f", "o", "res", "thesis.tex",
-                                      "report.md"):
-            assert p.read_text() in ("user data", "x", "years of work", "my own report")
+    for spec in specs:
+        if not spec.endswith(("/", "!")):
+            assert (tmp_path / spec).read_text() == USER_TEXT
 
 
 # --------------------------------------------------------------------------- hypothesis
@@ -616,7 +557,8 @@ def test_interrupt_reproduce_quick(tmp_path, sig, delay):
         proc.kill()
     waited = time.perf_counter() - t0
     err = err.decode()
-    assert proc.returncode == 128 + sig, (proc.returncode, err)
+    # 128 + n from the CLI's handler; -n if the signal came before Python could run any code
+    assert proc.returncode in (128 + sig, -sig), (proc.returncode, err)
     assert waited < 5.0
     assert "Traceback" not in err and len(err.strip().splitlines()) <= 1, err
     assert list(tmp_path.iterdir()) == []

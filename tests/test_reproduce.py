@@ -7,8 +7,10 @@ import json
 import pytest
 
 from hystcomp.cli import main
-from hystcomp.errors import ConfigError
-from hystcomp.reproduce import SCENARIOS, load_config, results_dict, run_study
+from hystcomp.errors import ConfigError, ValidationError
+from hystcomp.reproduce import (SCENARIOS, load_config, prepare_outputs, results_dict,
+                                run_study)
+from hystcomp.reproduce.outputs import MARKER, output_names
 
 
 @pytest.mark.parametrize("text, message", [
@@ -19,7 +21,7 @@ from hystcomp.reproduce import SCENARIOS, load_config, results_dict, run_study
     ("[pid]\nhand_tuned = [1.0, 2.0]\n", r"config key pid.hand_tuned must be a list of 3 numbers"),
     ("[tuning]\nbounds_low = [3.0, 0.0, 0.0]\n", r"tuning.bounds_low\[0\] must be < "),
     ("seed = -1\n", r"config key seed must be an integer >= 0; got -1"),
-    ("[plant\n", r"is not valid TOML"),
+    ("[plant\n", r"c.toml: invalid TOML: .* \(at line 1, column 7\)"),
 ])
 def test_bad_config_is_refused_naming_the_key(tmp_path, text, message):
     path = tmp_path / "c.toml"
@@ -72,3 +74,62 @@ def test_cli_writes_every_output(tmp_path, capsys):
     report = (out / "report.md").read_text()
     assert "0.67 %" in report and "![fig14_hybrid_tracking](fig14_hybrid_tracking.png)" in report
     assert "hybrid_disturbed" in capsys.readouterr().out
+    # the marker lists exactly the files written, so a later run knows which files are its own
+    marker = json.loads((out / MARKER).read_text())
+    assert sorted(marker["files"]) == sorted(names) == sorted(output_names())
+    # a user's file added to the folder: refused, then kept with --force
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(ValidationError, match=r"holds 1 file\(s\) .*\(notes.txt\).*--force"):
+        prepare_outputs(out)
+    outs = prepare_outputs(out, force=True)
+    assert out / "notes.txt" not in outs.targets
+
+
+def _fake_previous_run(out, listed, others=()):
+    out.mkdir()
+    for name in [*listed, *others]:
+        (out / name).write_text(name)
+    (out / MARKER).write_text(json.dumps({"format": "hystcomp-reproduce-output",
+                                          "files": [*listed, MARKER]}))
+
+
+def _commit(outs):
+    with outs:
+        for target in outs.targets:
+            outs.stage(target).write_text("new")
+
+
+def test_output_folder_of_an_earlier_run_is_updated_and_user_files_kept(tmp_path):
+    out = tmp_path / "res"
+    _fake_previous_run(out, ["report.md", "fig99_retired.png"])
+    _commit(prepare_outputs(out))  # only hystcomp's files: no --force needed
+    names = {p.name for p in out.iterdir()}
+    assert names == set(output_names())  # the retired figure of the earlier run is removed
+    assert (out / "report.md").read_text() == "new"
+
+
+def test_user_files_are_never_removed_or_overwritten(tmp_path):
+    out = tmp_path / "res"
+    _fake_previous_run(out, ["report.md", "fig99_retired.png"], others=["thesis.tex"])
+    with pytest.raises(ValidationError, match="thesis.tex"):
+        prepare_outputs(out)
+    _commit(prepare_outputs(out, force=True))
+    assert (out / "thesis.tex").read_text() == "thesis.tex"
+    assert not (out / "fig99_retired.png").exists()
+    # a file named like an output that the marker does not list is refused even with --force
+    (out / MARKER).unlink()
+    with pytest.raises(ValidationError, match="results.json was not written by hystcomp"):
+        prepare_outputs(out, force=True)
+    # an unreadable marker lists nothing: every file counts as the user's
+    (out / MARKER).write_bytes(b"\xff\x00")
+    with pytest.raises(ValidationError, match="was not written by hystcomp"):
+        prepare_outputs(out, force=True)
+    assert {p.name for p in out.iterdir()} >= {"thesis.tex", "report.md"}
+
+
+def test_output_folder_that_is_a_file_or_empty(tmp_path):
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(ValidationError, match="is a file, not a folder"):
+        prepare_outputs(tmp_path / "f", force=True)
+    (tmp_path / "empty").mkdir()
+    assert len(prepare_outputs(tmp_path / "empty").targets) == len(output_names())

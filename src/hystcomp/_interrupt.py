@@ -4,8 +4,11 @@
 :class:`Interrupted` (a ``KeyboardInterrupt``, so ``finally`` and ``except BaseException``
 clean-ups run) in the main thread. Inside :func:`deferred` (moving finished outputs into place,
 removing temporary files) a signal is only recorded; :func:`raise_if_pending` raises it at the
-next safe point. Because the record survives, a signal whose exception some code swallowed is
-still honoured: output sets check it before they are moved in, and the CLI checks it at exit.
+next safe point. An interrupt that Python could not propagate (raised in a ctypes callback or a
+finaliser, and printed as "Exception ignored") is raised again at once (:func:`_rearm`); and
+because the record survives, a signal whose exception some code swallowed is still honoured:
+output sets check it before they are moved in, progress callbacks check it, and the CLI checks
+it at exit.
 
 Without :func:`handlers` (library use) nothing is installed: :func:`deferred` and
 :func:`raise_if_pending` still work with Python's default ``KeyboardInterrupt``.
@@ -13,8 +16,11 @@ Without :func:`handlers` (library use) nothing is installed: :func:`deferred` an
 
 from __future__ import annotations
 
+import _thread
 import contextlib
+import functools
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 
@@ -67,6 +73,16 @@ def deferred() -> Iterator[None]:
         _state["deferring"] -= 1
 
 
+def _rearm(unraisable, previous_hook) -> None:
+    """``sys.unraisablehook``: an :class:`Interrupted` raised where Python cannot propagate it
+    (a ctypes callback such as numba's object-code cache, a ``__del__``) is not printed;
+    the signal is raised again in the main thread, at its next bytecode."""
+    if isinstance(unraisable.exc_value, KeyboardInterrupt) and _state["signum"] is not None:
+        _thread.interrupt_main(_state["signum"])
+        return
+    previous_hook(unraisable)
+
+
 @contextlib.contextmanager
 def handlers(*, defer: bool = False) -> Iterator[None]:
     """Install the handler for SIGINT and SIGTERM for the block, then restore the previous ones.
@@ -79,6 +95,8 @@ def handlers(*, defer: bool = False) -> Iterator[None]:
         yield
         return
     previous = {s: signal.signal(s, _handler) for s in _SIGNALS}
+    previous_hook = sys.unraisablehook
+    sys.unraisablehook = functools.partial(_rearm, previous_hook=previous_hook)
     try:
         if defer:
             with deferred():
@@ -86,5 +104,6 @@ def handlers(*, defer: bool = False) -> Iterator[None]:
         else:
             yield
     finally:
+        sys.unraisablehook = previous_hook
         for s, h in previous.items():
             signal.signal(s, h)

@@ -64,13 +64,13 @@ def read_text(path: str | os.PathLike, what: str,
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         head = data[:exc.start].decode("utf-8", errors="replace")
-        raise error(f"{p}: {_where(head, len(head))}: not UTF-8 text (byte "
-                    f"0x{data[exc.start]:02x}); is it a binary file or another encoding? "
-                    f"Save the {what} as UTF-8") from None
+        raise error(f"{p}: {_where(head, len(head))}: not a text (UTF-8) file: byte "
+                    f"0x{data[exc.start]:02x} is not UTF-8 (a binary file, or another "
+                    f"encoding: save the {what} as UTF-8)") from None
     nul = text.find("\x00")
     if nul >= 0:
-        raise error(f"{p}: {_where(text, nul)}: NUL character; a {what} must be text, not "
-                    f"binary") from None
+        raise error(f"{p}: {_where(text, nul)}: not a text (UTF-8) file: NUL character (a "
+                    f"binary file?)") from None
     return text
 
 

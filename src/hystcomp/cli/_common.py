@@ -12,7 +12,7 @@ import click
 from .._atomic import OutputSet
 from .._limits import check_memory, signal_bytes
 
-__all__ = ["Finite", "SEED", "outputs", "check_feedforward", "check_run_size", "progress"]
+__all__ = ["Finite", "SEED", "outputs", "check_feedforward", "check_run_size", "progress_bar"]
 
 #: Seeds: numpy accepts any non-negative integer; 2**63 - 1 keeps ``seed + 1`` in int64.
 SEED = click.IntRange(0, 2**63 - 2)
@@ -62,7 +62,7 @@ def check_run_size(samples: float, runs: float = 1.0, *, what: str) -> None:
     check_memory(signal_bytes(samples, runs), what)
 
 
-def progress(**options):
+def progress_bar(**options):
     """A tqdm bar on stderr, shown only on a terminal (so errors stay one line)."""
     from tqdm import tqdm
 

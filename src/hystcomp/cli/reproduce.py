@@ -7,7 +7,8 @@ from pathlib import Path
 
 import click
 
-from ._common import progress
+from .._interrupt import raise_if_pending
+from ._common import progress_bar
 
 
 @click.command()
@@ -28,9 +29,10 @@ def reproduce(config_path: Path | None, out: Path, force: bool, quick: bool) -> 
     cfg = load_config(config_path, **overrides)  # refused before any work starts
     written = prepare_outputs(out, force)
     t0 = time.perf_counter()
-    with progress(total=6, desc="reproduce", unit="stage",
+    with progress_bar(total=6, desc="reproduce", unit="stage",
                   bar_format="{desc}: {n}/{total} {bar} {elapsed} {postfix}") as bar:
         def advance(stage: str) -> None:
+            raise_if_pending()
             bar.set_postfix_str(stage)
             bar.update(1)
 

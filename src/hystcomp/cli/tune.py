@@ -8,7 +8,8 @@ from pathlib import Path
 
 import click
 
-from ._common import SEED, Finite, check_feedforward, check_run_size, outputs, progress
+from .._interrupt import raise_if_pending
+from ._common import SEED, Finite, check_feedforward, check_run_size, outputs, progress_bar
 
 _METHODS = ("crossover-pso", "pso")
 
@@ -78,8 +79,9 @@ def tune(plant_name, model_path, method, particles, iterations, seed, disturbanc
                                   n_operators=n_operators)
     hand_cost = evaluate_gains(problem.objective, problem.hand_gains)
     optimiser = crossover_pso if method == "crossover-pso" else pso
-    with progress(total=iterations, desc=method, unit="it") as bar:
+    with progress_bar(total=iterations, desc=method, unit="it") as bar:
         def progress(partial):
+            raise_if_pending()
             bar.update(1)
             bar.set_postfix(best=f"{partial.fun:.3e}")
 

@@ -8,6 +8,7 @@ convergence plot (crossover vs classical).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -75,36 +76,39 @@ def _titled(plot: Callable, result, title: str):
     return fig
 
 
-#: file stem -> figure builder (a function of the study)
-_FIGURES = {
+def _scenario_figure(kind: str, scenario: str, title: str) -> Callable:
+    """The builder of a ``kind`` figure ("tracking", "error", "relation") of one scenario."""
+    plot = {"tracking": functools.partial(_titled, plot_tracking),
+            "error": functools.partial(_titled, plot_error), "relation": relation}[kind]
+    return lambda st: plot(st.simulations[scenario], title)
+
+
+#: (figure number, scenario, kind, title) of the figures of one simulated scenario; the file
+#: stem is ``fig{number:02d}_{scenario}_{kind}``
+_SCENARIO_FIGURES = [
+    (8, "open_loop", "tracking", "Open loop: tracking"),
+    (9, "open_loop", "relation", "Open loop: input-output relation"),
+    (10, "open_loop", "error", "Open loop: tracking error"),
+    (12, "open_loop_disturbed", "tracking", "Open loop under interference: tracking"),
+    (13, "open_loop_disturbed", "error", "Open loop under interference: error"),
+    (14, "hybrid", "tracking", "Hybrid (crossover-PSO gains): tracking"),
+    (15, "hybrid", "relation", "Hybrid: input-output relation"),
+    (16, "hybrid", "error", "Hybrid: tracking error"),
+    (17, "hybrid_disturbed", "tracking", "Hybrid under interference: tracking"),
+    (18, "hybrid_disturbed", "error", "Hybrid under interference: error"),
+]
+
+#: file stem -> figure builder (a function of the study), in the paper's order
+_FIGURES = dict(sorted({
     "fig03_stop_operator": lambda st: fig03_stop_operator(),
     "fig07_compensation_signal": fig07_compensation,
-    "fig08_open_loop_tracking": lambda st: _titled(plot_tracking, st.simulations["open_loop"],
-                                                   "Open loop: tracking"),
-    "fig09_open_loop_relation": lambda st: relation(st.simulations["open_loop"],
-                                                    "Open loop: input-output relation"),
-    "fig10_open_loop_error": lambda st: _titled(plot_error, st.simulations["open_loop"],
-                                                "Open loop: tracking error"),
     "fig11_interference": fig11_interference,
-    "fig12_open_loop_disturbed_tracking": lambda st: _titled(
-        plot_tracking, st.simulations["open_loop_disturbed"],
-        "Open loop under interference: tracking"),
-    "fig13_open_loop_disturbed_error": lambda st: _titled(
-        plot_error, st.simulations["open_loop_disturbed"], "Open loop under interference: error"),
-    "fig14_hybrid_tracking": lambda st: _titled(plot_tracking, st.simulations["hybrid"],
-                                                "Hybrid (crossover-PSO gains): tracking"),
-    "fig15_hybrid_relation": lambda st: relation(st.simulations["hybrid"],
-                                                 "Hybrid: input-output relation"),
-    "fig16_hybrid_error": lambda st: _titled(plot_error, st.simulations["hybrid"],
-                                             "Hybrid: tracking error"),
-    "fig17_hybrid_disturbed_tracking": lambda st: _titled(
-        plot_tracking, st.simulations["hybrid_disturbed"], "Hybrid under interference: tracking"),
-    "fig18_hybrid_disturbed_error": lambda st: _titled(
-        plot_error, st.simulations["hybrid_disturbed"], "Hybrid under interference: error"),
     "pso_convergence": lambda st: plot_convergence(
         [st.tuning["crossover_pso"], st.tuning["pso"]],
         labels=["PSO with crossover and heredity", "classical PSO"]),
-}
+    **{f"fig{n:02d}_{scenario}_{kind}": _scenario_figure(kind, scenario, title)
+       for n, scenario, kind, title in _SCENARIO_FIGURES},
+}.items()))
 
 #: The file stems of :func:`all_figures`, known before the study runs.
 FIGURE_STEMS = tuple(_FIGURES)
