@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from ._limits import check_memory
 from ._validation import as_float, as_signal, as_vector, check_same_length
 from .errors import ValidationError
 
@@ -64,6 +65,8 @@ def time_axis(sample_time: float, duration: float, owner: str = "time_axis") -> 
     """``t_k = k Ts`` for ``k = 0 .. N-1`` with ``N = round(duration / Ts)`` (at least 1)."""
     ts = as_float(sample_time, "sample_time", owner, low=0.0, low_open=True)
     dur = as_float(duration, "duration", owner, low=0.0, low_open=True)
+    # the time axis and the signal built on it, a few float64 arrays of N samples
+    check_memory(4 * 8.0 * dur / ts, f"{owner} with {dur / ts:.3g} samples")
     n = int(round(dur / ts))
     if n < 1:
         raise ValidationError(f"duration of {owner} must be at least one sample_time = {ts:g}; "
