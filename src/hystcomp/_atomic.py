@@ -34,8 +34,12 @@ def new_file_mode() -> int:
     return 0o666 & ~mask
 
 
-def _discard(path: Path) -> None:
-    with _interrupt.deferred():
+def _discard(path: Path | None) -> None:
+    """Remove a temporary file or folder; a signal meanwhile is left to the caller's handling
+    (an exception is already on its way, or the outputs are in place)."""
+    if path is None:
+        return
+    with _interrupt.deferred(raise_after=False):
         if path.is_dir() and not path.is_symlink():
             shutil.rmtree(path, ignore_errors=True)
         else:
@@ -145,9 +149,6 @@ class OutputSet:
                                       f"output {seen[real]}")
             if os.path.isdir(real):
                 raise ValidationError(f"{option}: the output {text} is an existing folder")
-            if os.path.exists(real) and not os.access(real, os.W_OK) \
-                    and not os.access(os.path.dirname(real), os.W_OK):
-                raise ValidationError(f"{option}: cannot replace {text} (permission denied)")
             seen[real] = Path(text)
             self._targets[path] = option
         self._stage: Path | None = None
@@ -161,7 +162,14 @@ class OutputSet:
         return list(self._targets)
 
     def __enter__(self) -> "OutputSet":
-        self._stage = Path(tempfile.mkdtemp(prefix=".hystcomp-", suffix=".tmp", dir=self._root))
+        try:
+            with _interrupt.deferred():  # the folder exists only if __exit__ will remove it
+                self._stage = Path(tempfile.mkdtemp(prefix=".hystcomp-", suffix=".tmp",
+                                                    dir=self._root))
+        except _interrupt.Interrupted:
+            _discard(self._stage)
+            self._stage = None
+            raise
         return self
 
     def stage(self, target: str | os.PathLike) -> Path:
@@ -183,7 +191,7 @@ class OutputSet:
                        if not (stage / f"{list(self._targets).index(t)}-{t.name}").is_file()]
             if missing:
                 raise RuntimeError(f"OutputSet: outputs not written: {', '.join(missing)}")
-            with _interrupt.deferred():
+            with _interrupt.deferred(raise_after=False):  # the CLI reports it at its end
                 self._commit(stage)
         finally:
             _discard(stage)

@@ -28,6 +28,7 @@ __all__ = ["Interrupted", "handlers", "deferred", "raise_if_pending", "pending",
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _state = {"signum": None, "deferring": 0}
+_installed = {"count": 0}  # handlers() blocks active: only then does a signal raise
 
 
 class Interrupted(KeyboardInterrupt):
@@ -64,13 +65,19 @@ def raise_if_pending() -> None:
 
 
 @contextlib.contextmanager
-def deferred() -> Iterator[None]:
-    """Record signals without raising while the block runs (short, must-finish sections)."""
+def deferred(*, raise_after: bool = True) -> Iterator[None]:
+    """Record signals without raising while the block runs (short, must-finish sections).
+
+    With ``raise_after`` a signal recorded meanwhile is raised when the outermost deferred
+    block ends normally; without, it waits for the next :func:`raise_if_pending`.
+    """
     _state["deferring"] += 1
     try:
         yield
     finally:
         _state["deferring"] -= 1
+    if raise_after and not _state["deferring"] and _installed["count"]:
+        raise_if_pending()
 
 
 def _rearm(unraisable, previous_hook) -> None:
@@ -97,13 +104,15 @@ def handlers(*, defer: bool = False) -> Iterator[None]:
     previous = {s: signal.signal(s, _handler) for s in _SIGNALS}
     previous_hook = sys.unraisablehook
     sys.unraisablehook = functools.partial(_rearm, previous_hook=previous_hook)
+    _installed["count"] += 1
     try:
         if defer:
-            with deferred():
+            with deferred(raise_after=False):
                 yield
         else:
             yield
     finally:
+        _installed["count"] -= 1
         sys.unraisablehook = previous_hook
         for s, h in previous.items():
             signal.signal(s, h)

@@ -57,7 +57,8 @@ def tune(plant_name, model_path, method, particles, iterations, seed, disturbanc
     if method == "crossover-pso" and particles % 2:
         raise click.BadParameter(f"must be even for crossover-pso; got {particles}",
                                  param_hint="--particles")
-    ic, ts = (cfg := load_config())["identification"], cfg["plant"]["sample_time"]
+    cfg = load_config()
+    ic, ts = cfg["identification"], cfg["plant"]["sample_time"]
     samples = round(duration / ts)
     if samples < 10:
         raise click.BadParameter(f"must give at least 10 samples of {ts:g} s; got {duration!r}",

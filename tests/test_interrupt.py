@@ -1,0 +1,94 @@
+"""hystcomp._interrupt: a signal raises Interrupted (exit 128 + n), is deferred in must-finish
+sections, re-raised when swallowed where Python cannot propagate it, and always recorded."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+import types
+
+import pytest
+
+from hystcomp import _interrupt
+from hystcomp._interrupt import Interrupted
+
+
+@pytest.fixture(autouse=True)
+def fresh():
+    _interrupt.clear()
+    yield
+    _interrupt.clear()
+
+
+def _signal_self(sig: int) -> None:
+    os.kill(os.getpid(), sig)
+    for _ in range(1000):  # the handler runs at the next bytecode of the main thread
+        time.sleep(0.001)
+
+
+@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_raises_interrupted_and_handlers_are_restored(sig, status):
+    before = signal.getsignal(sig)
+    with pytest.raises(Interrupted) as info:
+        with _interrupt.handlers():
+            _signal_self(sig)
+    assert info.value.exit_status == status and info.value.signum == sig
+    assert isinstance(info.value, KeyboardInterrupt)
+    assert signal.getsignal(sig) is before
+
+
+def test_deferred_block_finishes_then_raises():
+    done = []
+    with pytest.raises(Interrupted):
+        with _interrupt.handlers():
+            with _interrupt.deferred():
+                _signal_self(signal.SIGINT)
+                done.append("the block ran to its end")
+    assert done == ["the block ran to its end"]
+
+
+def test_deferred_without_raise_after_leaves_it_pending():
+    with _interrupt.handlers():
+        with _interrupt.deferred(raise_after=False):
+            _signal_self(signal.SIGTERM)
+        assert _interrupt.pending() == signal.SIGTERM
+        with pytest.raises(Interrupted) as info:
+            _interrupt.raise_if_pending()
+    assert info.value.exit_status == 143
+
+
+def test_defer_while_importing_records_only():
+    with _interrupt.handlers(defer=True):
+        _signal_self(signal.SIGINT)
+    assert _interrupt.pending() == signal.SIGINT
+
+
+def test_swallowed_interrupt_is_raised_again():
+    """An Interrupted that Python reports as unraisable (a ctypes callback, a finaliser) is
+    not printed and comes back in the main thread."""
+    with pytest.raises(Interrupted):
+        with _interrupt.handlers():
+            with _interrupt.deferred(raise_after=False):
+                _signal_self(signal.SIGINT)  # recorded; its exception is "lost"
+            sys.unraisablehook(types.SimpleNamespace(
+                exc_type=Interrupted, exc_value=Interrupted(signal.SIGINT), exc_traceback=None,
+                err_msg="Exception ignored on calling ctypes callback function", object=None))
+            for _ in range(1000):
+                time.sleep(0.001)
+
+
+def test_other_unraisable_errors_go_to_the_previous_hook(monkeypatch):
+    seen = []
+    monkeypatch.setattr(sys, "unraisablehook", seen.append)
+    with _interrupt.handlers():
+        event = types.SimpleNamespace(exc_value=ValueError("x"))
+        sys.unraisablehook(event)
+    assert seen == [event]
+
+
+def test_without_handlers_nothing_is_raised_by_deferred():
+    with _interrupt.deferred():
+        pass
+    assert _interrupt.pending() is None
