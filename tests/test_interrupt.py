@@ -8,6 +8,7 @@ import signal
 import sys
 import time
 import types
+from pathlib import Path
 
 import pytest
 
@@ -92,3 +93,36 @@ def test_without_handlers_nothing_is_raised_by_deferred():
     with _interrupt.deferred():
         pass
     assert _interrupt.pending() is None
+
+
+_STUCK = """
+import ctypes, signal, sys
+from hystcomp import _interrupt
+with _interrupt.handlers():
+    _interrupt.register_temporary(sys.argv[1])
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})  # only the C call will run
+    print("ready", flush=True)
+    ctypes.CDLL(None).sleep(30)  # a long C call: the Python handler cannot run meanwhile
+print("not reached", flush=True)
+"""
+
+
+def test_watchdog_ends_a_process_stuck_in_a_c_call(tmp_path):
+    import subprocess
+
+    import hystcomp
+
+    leftover = tmp_path / ".half-written.tmp"
+    leftover.write_text("partial")
+    env = dict(os.environ, PYTHONPATH=str(Path(hystcomp.__file__).resolve().parents[1]))
+    proc = subprocess.Popen([sys.executable, "-c", _STUCK, str(leftover)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdout.readline() == b"ready\n"
+    t0 = time.perf_counter()
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=20)
+    waited = time.perf_counter() - t0
+    assert proc.returncode == 130
+    assert _interrupt.GRACE_SECONDS <= waited < _interrupt.GRACE_SECONDS + 2.5
+    assert err.decode().strip() == "hystcomp: interrupted by SIGINT; nothing was written"
+    assert out == b"" and not leftover.exists()

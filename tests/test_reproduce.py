@@ -118,7 +118,7 @@ def test_user_files_are_never_removed_or_overwritten(tmp_path):
     assert not (out / "fig99_retired.png").exists()
     # a file named like an output that the marker does not list is refused even with --force
     (out / MARKER).unlink()
-    with pytest.raises(ValidationError, match="results.json was not written by hystcomp"):
+    with pytest.raises(ValidationError, match=r"res/fig03_stop_operator.png was not written by hystcomp"):
         prepare_outputs(out, force=True)
     # an unreadable marker lists nothing: every file counts as the user's
     (out / MARKER).write_bytes(b"\xff\x00")

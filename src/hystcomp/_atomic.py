@@ -39,6 +39,7 @@ def _discard(path: Path | None) -> None:
     (an exception is already on its way, or the outputs are in place)."""
     if path is None:
         return
+    _interrupt.unregister_temporary(path)
     with _interrupt.deferred(raise_after=False):
         if path.is_dir() and not path.is_symlink():
             shutil.rmtree(path, ignore_errors=True)
@@ -54,17 +55,24 @@ def atomic_write_with(path: str | os.PathLike, writer: Callable[[IO[bytes]], Non
     """
     dest = Path(path)
     dest.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+    tmp = None
     try:
-        with os.fdopen(fd, "wb") as fh:
+        with _interrupt.deferred():  # a signal here is raised once tmp is known
+            fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+            fh = os.fdopen(fd, "wb")
+            _interrupt.register_temporary(tmp)
+        with fh:
             writer(fh)
             fh.flush()
             os.fchmod(fh.fileno(), new_file_mode())
             os.fsync(fh.fileno())
         os.replace(tmp, dest)
     except BaseException:
-        _discard(Path(tmp))
+        _discard(None if tmp is None else Path(tmp))
         raise
+    finally:
+        if tmp is not None:
+            _interrupt.unregister_temporary(tmp)
     return dest
 
 
@@ -166,6 +174,7 @@ class OutputSet:
             with _interrupt.deferred():  # the folder exists only if __exit__ will remove it
                 self._stage = Path(tempfile.mkdtemp(prefix=".hystcomp-", suffix=".tmp",
                                                     dir=self._root))
+                _interrupt.register_temporary(self._stage)
         except _interrupt.Interrupted:
             _discard(self._stage)
             self._stage = None

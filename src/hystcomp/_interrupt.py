@@ -8,7 +8,9 @@ next safe point. An interrupt that Python could not propagate (raised in a ctype
 finaliser, and printed as "Exception ignored") is raised again at once (:func:`_rearm`); and
 because the record survives, a signal whose exception some code swallowed is still honoured:
 output sets check it before they are moved in, progress callbacks check it, and the CLI checks
-it at exit.
+it at exit. If the main thread is stuck in a long C call that keeps the handler from running, a
+watchdog thread removes the registered temporary files and ends the process after
+:data:`GRACE_SECONDS`.
 
 Without :func:`handlers` (library use) nothing is installed: :func:`deferred` and
 :func:`raise_if_pending` still work with Python's default ``KeyboardInterrupt``.
@@ -19,12 +21,16 @@ from __future__ import annotations
 import _thread
 import contextlib
 import functools
+import os
+import shutil
 import signal
+import socket
 import sys
 import threading
 from collections.abc import Iterator
 
-__all__ = ["Interrupted", "handlers", "deferred", "raise_if_pending", "pending", "clear"]
+__all__ = ["Interrupted", "handlers", "deferred", "raise_if_pending", "pending", "clear",
+           "register_temporary", "unregister_temporary", "GRACE_SECONDS"]
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _state = {"signum": None, "deferring": 0}
@@ -80,12 +86,80 @@ def deferred(*, raise_after: bool = True) -> Iterator[None]:
         raise_if_pending()
 
 
+#: Seconds the main thread gets to unwind after a signal before :class:`_Watchdog` ends the
+#: process itself (the main thread may sit in a long C call: LLVM compiling a kernel, a solver).
+GRACE_SECONDS = 2.0
+_temporary: set[str] = set()  # temporary files and folders to remove on a forced exit
+
+
+def register_temporary(path: str | os.PathLike) -> None:
+    """Record a temporary file or folder that a forced exit must remove."""
+    _temporary.add(os.fspath(path))
+
+
+def unregister_temporary(path: str | os.PathLike) -> None:
+    """Forget a temporary path (moved into place or removed)."""
+    _temporary.discard(os.fspath(path))
+
+
+class _Watchdog:
+    """Ends the process if the main thread has not unwound ``GRACE_SECONDS`` after a signal.
+
+    The C-level signal handler writes the signal number to a socket (:func:`signal.
+    set_wakeup_fd`) at once, even while the main thread is in C code; this thread reads it,
+    waits the grace time (and for any deferred section to end), removes the registered
+    temporary paths, prints the one line and calls :func:`os._exit` with 128 + n.
+    """
+
+    def __init__(self) -> None:
+        self._read, self._write = socket.socketpair()
+        self._write.setblocking(False)
+        self._done = threading.Event()
+        self._previous_fd = signal.set_wakeup_fd(self._write.fileno(), warn_on_full_buffer=False)
+        self._thread = threading.Thread(target=self._watch, name="hystcomp-interrupt",
+                                        daemon=True)
+        self._thread.start()
+
+    def _watch(self) -> None:
+        while True:
+            try:
+                data = self._read.recv(1)
+            except OSError:
+                return
+            if not data or self._done.is_set():
+                return
+            if data[0] in _SIGNALS:
+                break
+        signum = data[0]
+        if self._done.wait(GRACE_SECONDS):
+            return
+        while _state["deferring"]:
+            if self._done.wait(0.05):
+                return
+        for path in list(_temporary):
+            if os.path.isdir(path):
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                with contextlib.suppress(OSError):
+                    os.unlink(path)
+        os.write(2, f"hystcomp: interrupted by {signal.Signals(signum).name}; nothing was "
+                    f"written\n".encode())
+        os._exit(128 + signum)
+
+    def close(self) -> None:
+        self._done.set()
+        signal.set_wakeup_fd(self._previous_fd)
+        self._write.close()
+        self._read.close()
+
+
 def _rearm(unraisable, previous_hook) -> None:
     """``sys.unraisablehook``: an :class:`Interrupted` raised where Python cannot propagate it
     (a ctypes callback such as numba's object-code cache, a ``__del__``) is not printed;
-    the signal is raised again in the main thread, at its next bytecode."""
+    the signal is raised again in the main thread, at its next bytecode after the hook."""
     if isinstance(unraisable.exc_value, KeyboardInterrupt) and _state["signum"] is not None:
-        _thread.interrupt_main(_state["signum"])
+        # from another thread, a moment later: raised now, it would land in this hook
+        threading.Timer(0.01, _thread.interrupt_main, args=(_state["signum"],)).start()
         return
     previous_hook(unraisable)
 
@@ -102,6 +176,7 @@ def handlers(*, defer: bool = False) -> Iterator[None]:
         yield
         return
     previous = {s: signal.signal(s, _handler) for s in _SIGNALS}
+    watchdog = _Watchdog()
     previous_hook = sys.unraisablehook
     sys.unraisablehook = functools.partial(_rearm, previous_hook=previous_hook)
     _installed["count"] += 1
@@ -113,6 +188,7 @@ def handlers(*, defer: bool = False) -> Iterator[None]:
             yield
     finally:
         _installed["count"] -= 1
+        watchdog.close()
         sys.unraisablehook = previous_hook
         for s, h in previous.items():
             signal.signal(s, h)
