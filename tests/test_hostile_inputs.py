@@ -541,13 +541,30 @@ def _spawn(argv: list[str], cwd: Path) -> subprocess.Popen:
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 
-@pytest.mark.parametrize("sig,delay", [(signal.SIGINT, 0.05), (signal.SIGINT, 0.6),
-                                       (signal.SIGINT, 2.5), (signal.SIGTERM, 0.3),
-                                       (signal.SIGTERM, 3.0)])
+def _wait_until_hystcomp_runs(pid: int) -> None:
+    """Wait until the child catches SIGTERM: the first thing :mod:`hystcomp.cli` does (the
+    interpreter's own start-up before that, site and runpy, is CPython's business)."""
+    status = Path(f"/proc/{pid}/status")
+    if not status.exists():
+        pytest.skip("needs /proc to see when the child's handlers are installed")
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        caught = next(ln for ln in status.read_text().splitlines() if ln.startswith("SigCgt"))
+        if int(caught.split()[1], 16) >> (signal.SIGTERM - 1) & 1:
+            return
+        time.sleep(0.002)
+    raise AssertionError("the child never installed its handlers")
+
+
+@pytest.mark.parametrize("sig,delay", [(signal.SIGINT, 0.0), (signal.SIGINT, 0.05),
+                                       (signal.SIGINT, 0.3), (signal.SIGINT, 2.5),
+                                       (signal.SIGTERM, 0.1), (signal.SIGTERM, 3.0)])
 def test_interrupt_reproduce_quick(tmp_path, sig, delay):
-    """SIGINT / SIGTERM during import, compilation or the run: exit 130 / 143 within 5 s,
-    one line on stderr, no traceback, nothing left in the working folder."""
+    """SIGINT / SIGTERM during import, compilation or the run (``delay`` seconds after the
+    CLI's handlers are in place): exit 130 / 143 within 5 s, one line on stderr, no
+    traceback, nothing left in the working folder."""
     proc = _spawn(["reproduce", "--quick", "--out", "res"], tmp_path)
+    _wait_until_hystcomp_runs(proc.pid)
     time.sleep(delay)
     proc.send_signal(sig)
     t0 = time.perf_counter()
@@ -557,8 +574,7 @@ def test_interrupt_reproduce_quick(tmp_path, sig, delay):
         proc.kill()
     waited = time.perf_counter() - t0
     err = err.decode()
-    # 128 + n from the CLI's handler; -n if the signal came before Python could run any code
-    assert proc.returncode in (128 + sig, -sig), (proc.returncode, err)
+    assert proc.returncode == 128 + sig, (proc.returncode, err)
     assert waited < 5.0
     assert "Traceback" not in err and len(err.strip().splitlines()) <= 1, err
     assert list(tmp_path.iterdir()) == []

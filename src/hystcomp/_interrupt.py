@@ -29,7 +29,7 @@ import sys
 import threading
 from collections.abc import Iterator
 
-__all__ = ["Interrupted", "handlers", "deferred", "raise_if_pending", "pending", "clear",
+__all__ = ["Interrupted", "handlers", "deferred", "raise_if_pending", "pending", "record", "clear",
            "register_temporary", "unregister_temporary", "GRACE_SECONDS"]
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -57,6 +57,12 @@ def _handler(signum: int, frame) -> None:
 def pending() -> int | None:
     """The recorded signal number, or None."""
     return _state["signum"]
+
+
+def record(signum: int) -> None:
+    """Record a signal caught before the handler was installed (honoured by the CLI)."""
+    if _state["signum"] is None:
+        _state["signum"] = int(signum)
 
 
 def clear() -> None:

@@ -7,9 +7,25 @@ message, without a traceback. SIGINT and SIGTERM abort cleanly with exit status 
 recorded and honoured when :func:`main` starts.
 """
 
-from .. import _interrupt
+import _signal  # the C module, already loaded: a handler is in place before any import
 
-with _interrupt.handlers(defer=True):
-    from .main import main
+_early: list[int] = []
+
+
+def _record_early(signum, frame) -> None:
+    _early.append(signum)
+
+
+_previous = {s: _signal.signal(s, _record_early) for s in (_signal.SIGINT, _signal.SIGTERM)}
+try:
+    from .. import _interrupt
+
+    with _interrupt.handlers(defer=True):
+        from .main import main
+finally:
+    for _s, _h in _previous.items():
+        _signal.signal(_s, _h)
+if _early:
+    _interrupt.record(_early[0])
 
 __all__ = ["main"]
