@@ -118,6 +118,7 @@ def test_watchdog_ends_a_process_stuck_in_a_c_call(tmp_path):
     proc = subprocess.Popen([sys.executable, "-c", _STUCK, str(leftover)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     assert proc.stdout.readline() == b"ready\n"
+    time.sleep(0.5)  # let the child enter the C call (before it, the handler would run)
     t0 = time.perf_counter()
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=20)

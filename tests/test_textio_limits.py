@@ -100,29 +100,24 @@ def test_number_length_limit_from_both_sides(tmp_path):
         read_json(path, "test file")
 
 
-@pytest.mark.parametrize("literal", ["NaN", "Infinity", "-Infinity"])
-def test_json_constants_are_refused(tmp_path, literal):
-    path = tmp_path / "c.json"
-    path.write_text('{"x": 1, "y": ' + literal + "}")
-    with pytest.raises(DataFileError, match=f"line 1, column 1[45]: .*{literal.lstrip('-')} is "
-                                            f"not a JSON number"):
-        read_json(path, "test file")
+@pytest.mark.parametrize("content, reader, message", [
+    (b'{"x": 1, "y": NaN}', read_json, r"line 1, column 15: NaN is not a JSON number"),
+    (b'{"x": 1, "y": Infinity}', read_json, r"line 1, column 15: Infinity is not a JSON number"),
+    (b'{"x": 1,\n"y": -Infinity}', read_json, r"line 2, column 6: -Infinity is not a JSON"),
+    # line 3: the byte after "2,caf" (5 characters) is column 6
+    (b"t,u\n0,1\n2,caf\xe9\n", read_text, r"line 3, column 6: not a text \(UTF-8\) file: "
+                                         r"byte 0xe9"),
+    (b"ab\ncd\x00", read_text, r"line 2, column 3: not a text \(UTF-8\) file: NUL"),
+])
+def test_errors_name_the_line_and_column(tmp_path, content, reader, message):
+    path = tmp_path / "f.txt"
+    path.write_bytes(content)
+    with pytest.raises(DataFileError, match=r"f.txt: " + message):
+        reader(path, "test file")
 
 
-def test_non_utf8_byte_position(tmp_path):
+def test_a_byte_order_mark_is_dropped(tmp_path):
     path = tmp_path / "d.csv"
-    # line 3, the byte after "2,caf" (5 characters) is column 6
-    path.write_bytes(b"t,u\n0,1\n2,caf\xe9\n")
-    with pytest.raises(DataFileError, match=r"d.csv: line 3, column 6: not a text \(UTF-8\) file: "
-                                            r"byte 0xe9"):
-        read_text(path, "data file")
-
-
-def test_nul_position_and_bom(tmp_path):
-    path = tmp_path / "d.csv"
-    path.write_bytes(b"ab\ncd\x00")
-    with pytest.raises(DataFileError, match="line 2, column 3: .*NUL character"):
-        read_text(path, "data file")
     path.write_bytes(b"\xef\xbb\xbft,u\n")
     assert read_text(path, "data file") == "t,u\n"
 
