@@ -3,8 +3,9 @@
 Each trial starts the command in a fresh empty folder, sends the signal after a delay drawn
 uniformly from [0, T] (T = the wall time of one uninterrupted run, measured first), and records
 the exit status, the time from the signal to the exit, the stderr lines and what was left in
-the folder (moments are drawn in [0, 0.9 T] by default, as run times vary; a run that had
-finished before its signal is reported apart). A trial passes when the command exits non-zero within 5 s, prints at most one line
+the folder. Moments are drawn in [0, 0.9 T] by default; run times vary with the machine's load,
+so a run that had finished before its signal is reported apart, the span shrinks to 0.9 times
+that moment, and trials continue until ``--trials`` runs were interrupted. A trial passes when the command exits non-zero within 5 s, prints at most one line
 and no traceback, and leaves the folder empty.
 
     PYTHONPATH=src python benchmarks/interrupts.py --trials 20 --seed 1
@@ -78,9 +79,13 @@ def main() -> int:
     sig = signal.Signals[args.signal]
     span = full_run_seconds()
     print(f"uninterrupted run: {span:.1f} s; {args.trials} trials of {args.signal} at uniform "
-          f"random moments in [0, {args.span * span:.1f}] s (seed {args.seed})")
-    delays = np.random.default_rng(args.seed).uniform(0.0, args.span * span, args.trials)
-    results = [trial(float(d), sig) for d in delays]
+          f"random moments in [0, {args.span * span:.1f}] s at most (seed {args.seed})")
+    rng = np.random.default_rng(args.seed)
+    limit, results = args.span * span, []
+    while sum(not r["late"] for r in results) < args.trials:
+        results.append(trial(float(rng.uniform(0.0, limit)), sig))
+        if results[-1]["late"]:  # runs got faster: draw the next moments in a shorter span
+            limit = min(limit, args.span * results[-1]["delay"])
     for r in results:
         verdict = "finished before the signal" if r["late"] else "ok" if r["ok"] else "FAIL"
         print(f"  at {r['delay']:5.2f} s: exit {r['status']:4d} after {r['waited']:.2f} s, "

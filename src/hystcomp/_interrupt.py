@@ -3,9 +3,10 @@
 :func:`handlers` installs one handler for both signals. It records the first signal and raises
 :class:`Interrupted` (a ``KeyboardInterrupt``, so ``finally`` and ``except BaseException``
 clean-ups run) in the main thread. Inside :func:`deferred` (moving finished outputs into place,
-removing temporary files) a signal is only recorded; :func:`raise_if_pending` raises it at the
-next safe point. An interrupt that Python could not propagate (raised in a ctypes callback or a
-finaliser, and printed as "Exception ignored") is raised again at once (:func:`_rearm`); and
+removing temporary files) a signal is only recorded and raised when the block ends (or at the
+next :func:`raise_if_pending`). An interrupt that Python could not propagate (raised in a ctypes
+callback or a finaliser, and printed as "Exception ignored") is not printed and is raised again
+10 ms later (:func:`_rearm`); and
 because the record survives, a signal whose exception some code swallowed is still honoured:
 output sets check it before they are moved in, progress callbacks check it, and the CLI checks
 it at exit. If the main thread is stuck in a long C call that keeps the handler from running, a
