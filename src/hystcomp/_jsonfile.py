@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 
 from ._atomic import atomic_write
+from ._textio import read_json
 from .errors import DataFileError
 
 
@@ -30,21 +31,14 @@ def read_versioned_json(path: str | os.PathLike, kind: str, fmt: str, version: i
     Raises
     ------
     DataFileError
-        Missing file, not UTF-8, not JSON, another ``format`` or ``schema_version``; the
+        Missing file, not UTF-8, not JSON (or beyond the limits of
+        :func:`hystcomp._textio.read_json`), another ``format`` or ``schema_version``; the
         message starts with the path and names the ``kind`` of file ("model", "gains").
     """
     p = Path(path)
     if not p.is_file():
         raise DataFileError(f"{p}: no such {kind} file")
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise DataFileError(f"{p}: not a text (UTF-8) file") from None
-    except json.JSONDecodeError as exc:
-        raise DataFileError(f"{p}: corrupt {kind} file: invalid JSON at line {exc.lineno}, "
-                            f"column {exc.colno} ({exc.msg})") from None
-    except (RecursionError, ValueError) as exc:
-        raise DataFileError(f"{p}: corrupt {kind} file: {exc}") from None
+    doc = read_json(p, f"{kind} file")
     if not isinstance(doc, dict) or doc.get("format") != fmt:
         raise DataFileError(f"{p}: not a hystcomp {kind} file (missing \"format\": \"{fmt}\")")
     if doc.get("schema_version") != version:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from ._common import Finite, outputs
 from ._settings import QUICK_ENV, quick
 
 
@@ -93,9 +94,9 @@ def _metric_line(name: str, m: dict, unit: str) -> str:
 @click.option("--header/--no-header", default=None, help="First CSV row is a header "
               "[default: detect].")
 @click.option("--delimiter", default=",", show_default=True, help="CSV field delimiter.")
-@click.option("--start", default=None, type=float,
+@click.option("--start", default=None, type=Finite(),
               help="Fit window start [s] (operators still run from the first sample).")
-@click.option("--stop", default=None, type=float,
+@click.option("--stop", default=None, type=Finite(),
               help="Fit window end [s]; the samples after it validate the model.")
 @click.option("--train-fraction", default=1.0, show_default=True,
               type=click.FloatRange(0.0, 1.0, min_open=True),
@@ -114,7 +115,7 @@ def _metric_line(name: str, m: dict, unit: str) -> str:
               help="Batch solver: corrected semi-normal equations (as in hystcomp reproduce) "
                    "or Householder QR (about 2x slower at 2000 operators).")
 @click.option("--forgetting-factor", default=1.0, show_default=True,
-              type=click.FloatRange(0.0, 1.0, min_open=True))
+              type=Finite(0.0, 1.0, min_open=True))
 @click.option("--input-unit", default="", help="Unit of u [default: from the CSV header "
               "'u [unit]'].")
 @click.option("--output-unit", default="", help="Unit of y [default: from the CSV header "
@@ -123,7 +124,6 @@ def identify(data, kind, operators, output, columns, t_col, u_col, y_col, header
              start, stop, train_fraction, monotone, band, method, solver, forgetting_factor,
              input_unit, output_unit) -> None:
     """Fit a model to the record DATA (.csv or .npz) and write it as JSON plus a PNG."""
-    from .._atomic import atomic_write_with
     from ..datasets import load_csv, load_npz
     from ..errors import ConfigError
     from ..metrics import fit_metrics
@@ -135,6 +135,13 @@ def identify(data, kind, operators, output, columns, t_col, u_col, y_col, header
     if band is not None and not family.weighted:
         raise click.BadParameter(f"applies to weighted families only, not {kind!r}",
                                  param_hint="--band")
+    if not output.strip():
+        raise click.BadParameter("the output path is empty", param_hint="-o")
+    png = Path(output).with_suffix(".png")
+    written = outputs([(output, "-o"), (png, "-o (the plot beside the model)")], [data])
+    if monotone and method != "batch":
+        raise click.BadParameter("needs --method batch (bounded least squares has no "
+                                 "recursive form)", param_hint="--monotone")
     if columns is not None:
         parts = [c.strip() for c in columns.split(",")]
         if len(parts) != 3:
@@ -146,7 +153,11 @@ def identify(data, kind, operators, output, columns, t_col, u_col, y_col, header
     cols = dict(t=_column(t_col), u=_column(u_col), y=_column(y_col))
     units = dict(input_unit=input_unit, output_unit=output_unit)
     if str(data).lower().endswith(".npz"):
-        ds = load_npz(data, **{k: str(v) for k, v in cols.items()}, **units)
+        # an NPZ file names its arrays: the default columns are the arrays t, u and y
+        ctx = click.get_current_context()
+        names = {k: k if ctx.get_parameter_source(f"{k}_col").name == "DEFAULT"
+                 and columns is None else str(v) for k, v in cols.items()}
+        ds = load_npz(data, **names, **units)
     else:
         ds = load_csv(data, **cols, header=header, delimiter=delimiter, **units)
     k0, k1 = _window(ds, start, stop, train_fraction)
@@ -178,12 +189,12 @@ def identify(data, kind, operators, output, columns, t_col, u_col, y_col, header
                   "output_range": [float(y_fit.min()), float(y_fit.max())],
                   "fit_settings": res.settings, "fit_metrics": res.metrics,
                   "validation_metrics": lines[1][1] if len(lines) > 1 else None}
-    out = save_model(res.model, output, provenance)
     names = ("u", "y") if forward else ("y", "u")
     fig = plot_fit(ds.t, x, target, pred, split=k1 if k1 < n_total else None,
                    time_unit=ds.time_unit, x_label=f"{names[0]} [{x_unit or 'no unit'}]",
                    target_label=f"{names[1]} [{unit or 'no unit'}]",
                    title=f"{kind} fit, {n_ops} operators: {Path(ds.source).name}")
-    png = out.with_suffix(".png")
-    atomic_write_with(png, lambda fh: fig.savefig(fh, format="png", dpi=110))
-    click.echo(f"wrote {out} and {png}")
+    with written:
+        save_model(res.model, written.stage(output), provenance)
+        fig.savefig(written.stage(png), format="png", dpi=110)
+    click.echo(f"wrote {output} and {png}")

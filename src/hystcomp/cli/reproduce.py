@@ -7,6 +7,8 @@ from pathlib import Path
 
 import click
 
+from .._interrupt import raise_if_pending
+from ._common import progress_bar
 from ._settings import QUICK_ENV
 from ._settings import quick as quick_env
 
@@ -15,30 +17,33 @@ from ._settings import quick as quick_env
 @click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path),
               default=None, help="TOML file overriding any key of the shipped default config.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("results"),
-              show_default=True, help="Output folder (replaced as a whole on success).")
+              show_default=True, help="Output folder: new, empty, or the output of an earlier "
+              "run (its files are replaced; no other file is ever removed or overwritten).")
+@click.option("--force", is_flag=True, help="Also write into a folder that holds other files "
+              "(they are kept; one named like an output is still refused).")
 @click.option("--quick", is_flag=True, help="A reduced run (fewer operators and iterations); "
               f"also selected by {QUICK_ENV}=1.")
-def reproduce(config_path: Path | None, out: Path, quick: bool) -> None:
+def reproduce(config_path: Path | None, out: Path, force: bool, quick: bool) -> None:
     """Reproduce the paper (Zhou et al. 2016) on the MSMA actuator: figures, results, report.
 
     Writes figures 3, 7-18 and the PSO convergence plot, results.json, report.md (this run
     beside the paper's table) and the identified inverse (inverse.json).
     """
-    from tqdm import tqdm
-
-    from ..reproduce import load_config, run_study, write_outputs
+    from ..reproduce import load_config, prepare_outputs, run_study, write_outputs
 
     overrides = {"quick": True} if quick or quick_env() else {}
     cfg = load_config(config_path, **overrides)  # refused before any work starts
+    written = prepare_outputs(out, force)
     t0 = time.perf_counter()
-    with tqdm(total=6, desc="starting", unit="stage", leave=False,
-              bar_format="reproduce: {n}/{total} {bar} {elapsed} {desc}") as bar:
-        def progress(stage: str) -> None:
-            bar.set_description_str(stage)
+    with progress_bar(total=6, desc="reproduce", unit="stage",
+                      bar_format="{desc}: {n}/{total} {bar} {elapsed} {postfix}") as bar:
+        def advance(stage: str) -> None:
+            raise_if_pending()
+            bar.set_postfix_str(stage)
             bar.update(1)
 
-        study = run_study(cfg, progress)
-        write_outputs(study, out, progress)
+        study = run_study(cfg, advance)
+        write_outputs(study, out, advance, written)
     res = study.simulations
     click.echo(f"{'scenario':24s} {'error rate':>11s} {'MSE [mm^2]':>12s} {'max|e| [mm]':>12s}")
     for name, r in res.items():

@@ -2,35 +2,47 @@
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import click
 import numpy as np
 
+from ._common import SEED, Finite, check_feedforward, check_run_size, outputs
 from ._loop import PLANTS, default_reference, load_loop
 
 _CONTROLLERS = ("open-loop", "hybrid")
+_OUTPUTS = ("signals.csv", "simulation.png")
 
 
 def _read_two_columns(path: Path, what: str) -> tuple[np.ndarray, np.ndarray]:
-    """``(t, values)`` from a CSV file with two numeric columns and an optional header line."""
+    """``(t, values)`` from a CSV file with two numeric columns, an optional header line and
+    ``#`` comment lines."""
+    from .._textio import read_csv_rows
     from ..errors import DataFileError
 
-    try:
-        data = np.genfromtxt(path, delimiter=",", dtype=np.float64, comments="#",
-                             skip_header=0, invalid_raise=True)
-        if data.ndim == 2 and np.isnan(data[0]).all():
-            data = data[1:]
-    except ValueError as exc:
-        raise DataFileError(f"{what} file {path} is not a two-column numeric CSV ({exc})") \
-            from None
-    if data.ndim != 2 or data.shape[1] != 2 or data.shape[0] < 2:
+    rows = [(n, r) for n, r in read_csv_rows(path, f"{what} file")
+            if any(c.strip() for c in r) and not r[0].lstrip().startswith("#")]
+    values = []
+    for k, (line, row) in enumerate(rows):
+        try:
+            if len(row) != 2:
+                raise ValueError(f"{len(row)} columns")
+            values.append([float(row[0]), float(row[1])])
+        except ValueError as exc:
+            if k == 0 and len(row) == 2:  # a header line
+                continue
+            raise DataFileError(f"{what} file {path}: line {line}: expected two numbers "
+                                f"(t, value); got {','.join(row)[:40]!r} ({exc})") from None
+    data = np.array(values, dtype=np.float64).reshape(-1, 2)
+    if data.shape[0] < 2:
         raise DataFileError(f"{what} file {path} must have two columns (t, value) and at least "
-                            f"2 rows; got shape {data.shape}")
+                            f"2 rows; got {data.shape[0]} rows")
     if not np.isfinite(data).all():
-        raise DataFileError(f"{what} file {path} contains non-numeric or non-finite values")
-    return data[:, 0].copy(), data[:, 1].copy()
+        raise DataFileError(f"{what} file {path} contains non-finite values")
+    t = data[:, 0].copy()
+    if not np.all(np.diff(t) > 0):
+        raise DataFileError(f"{what} file {path}: time must be strictly increasing")
+    return t, data[:, 1].copy()
 
 
 def _reference_file(spec: str) -> tuple[np.ndarray, np.ndarray] | None:
@@ -41,6 +53,9 @@ def _reference_file(spec: str) -> tuple[np.ndarray, np.ndarray] | None:
     if not path.is_file():
         raise click.BadParameter(f"must be 'sine' or an existing CSV file; got {spec!r}",
                                  param_hint="--reference")
+    from .._limits import check_memory, text_bytes
+
+    check_memory(text_bytes(path.stat().st_size), f"reading the reference file {path}")
     return _read_two_columns(path, "reference")
 
 
@@ -96,14 +111,6 @@ def _disturbance(spec: float | Path | None, t: np.ndarray, ts: float,
     return random_interference(spec, ts, t.size * ts, seed=seed).values
 
 
-def _save_png(fig, path: Path) -> None:
-    from .._atomic import atomic_write
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    atomic_write(path, buf.getvalue())
-
-
 @click.command(short_help="Open-loop or hybrid control of a plant with a model file.")
 @click.option("--plant", "plant_name", type=click.Choice(list(PLANTS)), default="msma",
               show_default=True,
@@ -118,33 +125,33 @@ def _save_png(fig, path: Path) -> None:
                    "plant's rest state (and is the plant itself with --plant pi).")
 @click.option("--reference", "reference_spec", default="sine", show_default=True,
               help="'sine' (one-sided, see --amplitude etc.) or a CSV file with columns t, yd.")
-@click.option("--amplitude", default=None, type=click.FloatRange(min=0, min_open=True),
+@click.option("--amplitude", default=None, type=Finite(min=0, min_open=True),
               help="Peak-to-peak amplitude of the 'sine' reference (output unit) [default: "
                    "90 % of the way from --minimum to the top of the model's output range].")
-@click.option("--minimum", default=None, type=float,
+@click.option("--minimum", default=None, type=Finite(),
               help="Lowest value of the 'sine' reference, where it starts (output unit) "
                    "[default: the plant's rest output].")
 @click.option("--frequency", default=1.0, show_default=True,
-              type=click.FloatRange(min=0, min_open=True), help="'sine' frequency [Hz].")
+              type=Finite(min=0, min_open=True), help="'sine' frequency [Hz].")
 @click.option("--duration", default=1.0, show_default=True,
-              type=click.FloatRange(min=0, min_open=True), help="'sine' duration [s].")
-@click.option("--sample-time", default=None, type=click.FloatRange(min=0, min_open=True),
+              type=Finite(min=0, min_open=True), help="'sine' duration [s].")
+@click.option("--sample-time", default=None, type=Finite(min=0, min_open=True),
               help="Sample time [s] of the loop (plant, PID, 'sine') [default: the gains "
                    "file's, else the time step of a reference CSV, else 1e-4].")
 @click.option("--disturbance", "disturbance_spec", default=None,
               help="Output interference: an amplitude A (the paper's bounded random "
                    "interference, abs(d) <= A, 10 ms knots) or a CSV file with columns t, d.")
-@click.option("--seed", default=0, show_default=True, type=int,
+@click.option("--seed", default=0, show_default=True, type=SEED,
               help="Seed of the interference; seed + 1 seeds the sensor noise.")
 @click.option("--gains", "gains_path", default=None,
               type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Gains file of hystcomp tune (PID gains, form, anti-windup, sample time); "
                    "replaces --kp/--ki/--kd.")
-@click.option("--kp", default=0.3, show_default=True, type=float,
+@click.option("--kp", default=0.3, show_default=True, type=Finite(),
               help="PID Kp [input unit / output unit].")
-@click.option("--ki", default=200.0, show_default=True, type=float,
+@click.option("--ki", default=200.0, show_default=True, type=Finite(),
               help="PID Ki [input unit / (output unit s)].")
-@click.option("--kd", default=0.0, show_default=True, type=float,
+@click.option("--kd", default=0.0, show_default=True, type=Finite(),
               help="PID Kd [input unit s / output unit].")
 @click.option("--skip", default=0, show_default=True, type=click.IntRange(min=0),
               help="Samples skipped at the start of the metrics window.")
@@ -155,21 +162,32 @@ def simulate(plant_name, controller_name, model_path, reference_spec, amplitude,
              skip, out_dir) -> None:
     """Simulate open-loop or hybrid control; print the metrics, write simulation.png and
     signals.csv."""
-    from .._atomic import atomic_write
     from ..gains_io import load_gains
     from ..simulate import simulate as run
 
+    files = [Path(spec) for spec in (reference_spec, disturbance_spec)
+             if spec is not None and Path(spec).is_file()]
+    written = outputs([(out_dir / name, "--out") for name in _OUTPUTS],
+                      [model_path, gains_path, *files])
     reference = _reference_file(reference_spec)
     disturbance = _disturbance_spec(disturbance_spec)
     gains = None if gains_path is None else load_gains(gains_path)
     if gains is not None and controller_name != "hybrid":
         raise click.UsageError("--gains needs --controller hybrid")
     ts = _sample_time(reference, sample_time, gains)
+    if reference is None:
+        check_run_size(duration / ts, what=f"simulate with {duration / ts:.3g} samples "
+                                           f"(--duration / --sample-time)")
     loop = load_loop(model_path, plant_name, ts, seed + 1)
+    check_feedforward(loop.feedforward.inverse_model, loop.plant.input_unit,
+                      loop.plant.output_unit)
     if reference is None:
         ref = default_reference(loop, amplitude, minimum, frequency, duration, ts)
         reference = (ref.t, ref.values)
     t, yd = reference
+    if skip >= t.size - 1:
+        raise click.BadParameter(f"must leave at least 2 of the {t.size} samples; got {skip}",
+                                 param_hint="--skip")
     d = _disturbance(disturbance, t, ts, seed)
     if controller_name == "open-loop":
         controller = loop.feedforward
@@ -196,6 +214,7 @@ def simulate(plant_name, controller_name, model_path, reference_spec, amplitude,
         else:
             suffix = " (no unit)"
         click.echo(f"  {name:20s} {value:.6g}{suffix}")
-    atomic_write(out_dir / "signals.csv", result.to_csv_text())
-    _save_png(result.plot(), out_dir / "simulation.png")
+    with written:
+        written.stage(out_dir / "signals.csv").write_text(result.to_csv_text(), encoding="utf-8")
+        result.plot().savefig(written.stage(out_dir / "simulation.png"), format="png", dpi=120)
     click.echo(f"wrote signals.csv and simulation.png to {out_dir}")

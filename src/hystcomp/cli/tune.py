@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-import io
 import json
 import math
 from pathlib import Path
 
 import click
 
+from .._interrupt import raise_if_pending
+from ._common import SEED, Finite, check_feedforward, check_run_size, outputs, progress_bar
 from ._loop import default_reference, load_loop
 from ._settings import QUICK_ENV, quick
 
@@ -25,9 +26,9 @@ def _json_number(value: float) -> float | None:
     return v if math.isfinite(v) else None
 
 
-def _identify_on_the_fly(plant_name: str, n_operators: int, out_dir: Path, seed: int) -> Path:
+def _identify_on_the_fly(plant_name: str, n_operators: int, path: Path, seed: int) -> Path:
     """Run ``excite`` + ``identify --model inverse-pi`` in the library and save the model in
-    ``out_dir/inverse.json``; returns its path."""
+    ``path``; returns it."""
     from ..experiments import identification_excitation, identify_inverse, record
     from ..model_io import save_model
     from ._loop import PLANTS
@@ -42,7 +43,7 @@ def _identify_on_the_fly(plant_name: str, n_operators: int, out_dir: Path, seed:
     provenance = {"data_file": None, "experiment": data.source, "role": "inverse",
                   "output_range": [float(data.y.min()), float(data.y.max())],
                   "fit_settings": fit.settings, "fit_metrics": fit.metrics}
-    return save_model(fit.model, out_dir / "inverse.json", provenance)
+    return save_model(fit.model, path, provenance)
 
 
 @click.command(short_help="Tune the hybrid controller's PID gains (particle swarm).")
@@ -56,17 +57,18 @@ def _identify_on_the_fly(plant_name: str, n_operators: int, out_dir: Path, seed:
               show_default=True, help="Optimiser.")
 @click.option("--particles", default=8, show_default=True, type=click.IntRange(min=2),
               help="Swarm size N (even for crossover-pso).")
-@click.option("--iterations", default=None, type=click.IntRange(min=0),
+@click.option("--iterations", default=None, type=click.IntRange(0, 100_000),
               help=f"Iterations after the initial evaluation [default: 50; with {QUICK_ENV}=1: "
                    f"{_QUICK_ITERATIONS}].")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the swarm.")
-@click.option("--disturbance", default=None, type=click.FloatRange(min=0),
+@click.option("--seed", default=0, show_default=True, type=SEED, help="Seed of the swarm.")
+@click.option("--disturbance", default=None, type=Finite(min=0),
               help="Max amplitude of the random output interference [output unit] (none if "
                    "omitted).")
 @click.option("--duration", default=1.0, show_default=True,
-              type=click.FloatRange(min=0, min_open=True),
-              help="Length [s] of the reference (simulate's default sine at 1 Hz).")
-@click.option("--n-operators", default=None, type=click.IntRange(min=1),
+              type=Finite(min=0, min_open=True),
+              help="Length [s] of the reference (simulate's default sine at 1 Hz; at least 10 "
+                   "samples).")
+@click.option("--n-operators", default=None, type=click.IntRange(1, 20_000),
               help=f"Stop operators of an inverse identified on the fly [default: 2000; with "
                    f"{QUICK_ENV}=1: {_QUICK_OPERATORS}].")
 @click.option("--out", "out_dir", required=True,
@@ -75,26 +77,52 @@ def tune(plant_name, model_path, method, particles, iterations, seed, disturbanc
          n_operators, out_dir) -> None:
     """Tune Kp, Ki, Kd; print the best gains, write gains.json (for simulate --gains),
     tuning.json and convergence.png."""
-    from tqdm import tqdm
-
-    from .._atomic import atomic_write
-    from ..gains_io import save_gains
+    from .._limits import check_memory, fit_bytes
     from ..reproduce.config import load_config
-    from ..signals import random_interference
-    from ..tuning import closed_loop_objective, crossover_pso, evaluate_gains, plot_convergence
-    from ..tuning import pso
 
+    names = (["inverse.json"] if model_path is None else []) + [
+        "gains.json", "tuning.json", "convergence.png"]
+    written = outputs([(out_dir / name, "--out") for name in names], [model_path])
     if method == "crossover-pso" and particles % 2:
         raise click.BadParameter(f"must be even for crossover-pso; got {particles}",
                                  param_hint="--particles")
     iterations = iterations if iterations is not None else (
         _QUICK_ITERATIONS if quick() else 50)
     cfg = load_config()
-    ts = cfg["plant"]["sample_time"]
+    ic, ts = cfg["identification"], cfg["plant"]["sample_time"]
+    samples = round(duration / ts)
+    if samples < 10:
+        raise click.BadParameter(f"must give at least 10 samples of {ts:g} s; got {duration!r}",
+                                 param_hint="--duration")
+    check_run_size(samples, particles, what=f"tune with {particles} particles on {samples} "
+                                            f"samples (--particles, --duration)")
+    n_ops = n_operators or (_QUICK_OPERATORS if quick() else 2000)
     if model_path is None:
-        n_ops = n_operators or (_QUICK_OPERATORS if quick() else 2000)
-        model_path = _identify_on_the_fly(plant_name, n_ops, out_dir, seed=1)
-    loop = load_loop(model_path, plant_name, ts, seed=1)
+        excitation = ic["excitation_periods"] / ic["excitation_frequency"] / ts
+        check_memory(fit_bytes(excitation, n_ops), f"identifying an inverse with {n_ops} "
+                     f"operators on {excitation:.0f} samples (--n-operators)")
+    else:
+        loop = load_loop(model_path, plant_name, ts, seed=1)
+        check_feedforward(loop.feedforward.inverse_model, loop.plant.input_unit,
+                          loop.plant.output_unit)
+    with written:
+        model_label = model_path or out_dir / "inverse.json"
+        if model_path is None:
+            staged = _identify_on_the_fly(plant_name, n_ops, written.stage(model_label), seed=1)
+            loop = load_loop(staged, plant_name, ts, seed=1)
+        _tune(loop, plant_name, model_label, method, particles, iterations, seed, disturbance,
+              duration, ts, cfg, written, out_dir)
+    click.echo(f"wrote {', '.join(names)} to {out_dir}")
+
+
+def _tune(loop, plant_name, model_label, method, particles, iterations, seed, disturbance,
+          duration, ts, cfg, written, out_dir) -> None:
+    """The swarm run and its three outputs (staged in ``written``)."""
+    from ..gains_io import save_gains
+    from ..signals import random_interference
+    from ..tuning import closed_loop_objective, crossover_pso, evaluate_gains, plot_convergence
+    from ..tuning import pso
+
     reference = default_reference(loop, None, None, 1.0, duration, ts)
     d = (None if disturbance is None
          else random_interference(disturbance, ts, reference.t.size * ts, seed=0).values)
@@ -105,8 +133,9 @@ def tune(plant_name, model_path, method, particles, iterations, seed, disturbanc
     objective = closed_loop_objective(loop.plant, template, reference, d)
     hand_cost = evaluate_gains(objective, hand)
     optimiser = crossover_pso if method == "crossover-pso" else pso
-    with tqdm(total=iterations, desc=method, unit="it", leave=False) as bar:
+    with progress_bar(total=iterations, desc=method, unit="it") as bar:
         def progress(partial):
+            raise_if_pending()
             bar.update(1)
             bar.set_postfix(best=f"{partial.fun:.3e}")
 
@@ -121,14 +150,14 @@ def tune(plant_name, model_path, method, particles, iterations, seed, disturbanc
     click.echo(f"  best cost   MSE = {result.fun:.6g} {ou}^2 (hand-tuned {hand_cost:.6g} {ou}^2)")
     lo, hi = loop.input_range
     provenance = {"tuner": method, "seed": seed, "particles": particles,
-                  "iterations": iterations, "model": str(model_path),
+                  "iterations": iterations, "model": str(model_label),
                   "best_cost_mse": _json_number(result.fun), "disturbance": disturbance,
                   "duration": duration}
-    save_gains(out_dir / "gains.json", kp=kp, ki=ki, kd=kd, sample_time=ts,
+    save_gains(written.stage(out_dir / "gains.json"), kp=kp, ki=ki, kd=kd, sample_time=ts,
                form=cfg["pid"]["form"], u_min=lo, u_max=hi, input_unit=iu, output_unit=ou,
                provenance=provenance)
     doc = {
-        "plant": plant_name, "method": method, "model": str(model_path),
+        "plant": plant_name, "method": method, "model": str(model_label),
         "particles": particles, "iterations": iterations, "seed": seed,
         "disturbance_amplitude": disturbance, "duration": duration,
         "samples": int(reference.t.size), "bounds": [list(b) for b in bounds],
@@ -140,12 +169,7 @@ def tune(plant_name, model_path, method, particles, iterations, seed, disturbanc
         "best_history": [_json_number(v) for v in result.best_history],
         "mean_history": [_json_number(v) for v in result.mean_history],
     }
-    atomic_write(out_dir / "tuning.json", json.dumps(doc, indent=1, allow_nan=False) + "\n")
+    written.stage(out_dir / "tuning.json").write_text(
+        json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
     fig = plot_convergence(result, cost_label=f"tracking MSE [{ou}²]")
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    atomic_write(out_dir / "convergence.png", buf.getvalue())
-    written = ["gains.json", "tuning.json", "convergence.png"]
-    if (out_dir / "inverse.json").exists() and Path(model_path) == out_dir / "inverse.json":
-        written.insert(0, "inverse.json")
-    click.echo(f"wrote {', '.join(written)} to {out_dir}")
+    fig.savefig(written.stage(out_dir / "convergence.png"), format="png", dpi=120)

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from .._limits import check_memory, fit_bytes
 from .._validation import as_float, as_int, as_signal, as_thresholds, as_vector, check_same_length
 from ..display import RichDisplay
 from ..errors import ValidationError
@@ -185,6 +186,8 @@ def _fit(x, target, *, kind: str, n_operators, thresholds, span, start, stop, sa
                               f"squares has no recursive form); got method={method!r}")
     if sample_weights is not None:
         as_vector(sample_weights, "sample_weights", owner, length=xs.size)
+    check_memory(fit_bytes(xs.size, r.size), f"{owner} with {r.size} operators on {xs.size} "
+                                             f"samples")
     if estimator is None:
         options = dict(forgetting_factor=forgetting_factor,
                        initial_covariance=initial_covariance, solver=solver)
