@@ -475,7 +475,7 @@ def _bad_gains(path):
                        "invertible: every cumulative slope"),
     ("missing-gains", "--gains needs a gains file written by hystcomp tune or save_gains; "),
     ("invalid-gains", "kp must be a finite number; got '1'"),
-    ("corrupt-gains", "corrupt gains file"),
+    ("corrupt-gains", "invalid JSON"),
     ("units", "output_unit 'um' does not match the model, whose inverse gives 'mm'"),
     ("lang", "Invalid value for '--lang'"),
     ("name", "name of to_c must be a C identifier"),
@@ -525,6 +525,6 @@ def test_cli_failure_while_writing_leaves_no_partial_folder(files, monkeypatch, 
 
     monkeypatch.setattr(type(files), "write_text", failing)
     before = sorted(p.name for p in files.iterdir())
-    with pytest.raises(OSError, match="disk full"):
-        main(["export", str(files / "inv.json"), "--out", str(files / "out")])
+    assert main(["export", str(files / "inv.json"), "--out", str(files / "out")]) == 2
+    assert "disk full" in error_line(capsys)
     assert sorted(p.name for p in files.iterdir()) == before

@@ -17,7 +17,10 @@ from ._version import __version__
 # so ``import hystcomp`` and the command line start without loading numba, scipy or
 # matplotlib, and a signal during start-up reaches the CLI's handlers.
 _SOURCES = {
-    "metrics": None, "signals": None,
+    "metrics": None, "signals": None, "tuning": None, "control": None, "plants": None,
+    "models": None, "identification": None, "experiments": None, "contract": None,
+    "model_io": None, "gains_io": None, "datasets": None, "operators": None, "export": None,
+    "interop": None, "studies": None,
     "PID": "control", "HybridController": "control", "InverseFeedforward": "control",
     "Dataset": "datasets", "load_csv": "datasets", "load_npz": "datasets",
     "ConfigError": "errors", "DataFileError": "errors", "HystcompError": "errors",

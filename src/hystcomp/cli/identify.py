@@ -63,7 +63,11 @@ def _window(ds, start, stop, train_fraction) -> tuple[int, int]:
         raise click.UsageError("give --stop or --train-fraction, not both")
     k0, k1 = ds.window(start, stop)
     if train_fraction != 1.0:
-        k1 = k0 + max(2, int(round(train_fraction * (k1 - k0))))
+        n_fit = int(round(train_fraction * (k1 - k0)))
+        if n_fit < 2:
+            raise click.BadParameter(f"leaves {n_fit} fit samples of {k1 - k0}; at least 2 are "
+                                     f"needed", param_hint="--train-fraction")
+        k1 = k0 + n_fit
         if len(ds) - k1 < 2:
             raise click.BadParameter(f"leaves {len(ds) - k1} validation samples; at least 2 "
                                      f"are needed", param_hint="--train-fraction")

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from ._common import SEED, Finite, check_feedforward, check_run_size, outputs
+from ._common import SEED, Finite, check_run_size, outputs
 from ._loop import PLANTS, default_reference, load_loop
 
 _CONTROLLERS = ("open-loop", "hybrid")
@@ -178,16 +178,20 @@ def simulate(plant_name, controller_name, model_path, reference_spec, amplitude,
     if reference is None:
         check_run_size(duration / ts, what=f"simulate with {duration / ts:.3g} samples "
                                            f"(--duration / --sample-time)")
+        n_samples = int(round(duration / ts))
+        if n_samples < 2:
+            raise click.BadParameter(f"give {n_samples} sample(s) of {ts:g} s; at least 2 are "
+                                     f"needed", param_hint="--duration / --sample-time")
+    else:
+        n_samples = reference[0].size
+    if skip >= n_samples - 1:
+        raise click.BadParameter(f"must leave at least 2 of the {n_samples} samples; got "
+                                 f"{skip}", param_hint="--skip")
     loop = load_loop(model_path, plant_name, ts, seed + 1)
-    check_feedforward(loop.feedforward.inverse_model, loop.plant.input_unit,
-                      loop.plant.output_unit)
     if reference is None:
         ref = default_reference(loop, amplitude, minimum, frequency, duration, ts)
         reference = (ref.t, ref.values)
     t, yd = reference
-    if skip >= t.size - 1:
-        raise click.BadParameter(f"must leave at least 2 of the {t.size} samples; got {skip}",
-                                 param_hint="--skip")
     d = _disturbance(disturbance, t, ts, seed)
     if controller_name == "open-loop":
         controller = loop.feedforward

@@ -9,7 +9,7 @@ from pathlib import Path
 import click
 
 from .._interrupt import raise_if_pending
-from ._common import SEED, Finite, check_feedforward, check_run_size, outputs, progress_bar
+from ._common import SEED, Finite, check_run_size, outputs, progress_bar
 from ._loop import default_reference, load_loop
 from ._settings import QUICK_ENV, quick
 
@@ -103,8 +103,6 @@ def tune(plant_name, model_path, method, particles, iterations, seed, disturbanc
                      f"operators on {excitation:.0f} samples (--n-operators)")
     else:
         loop = load_loop(model_path, plant_name, ts, seed=1)
-        check_feedforward(loop.feedforward.inverse_model, loop.plant.input_unit,
-                          loop.plant.output_unit)
     with written:
         model_label = model_path or out_dir / "inverse.json"
         if model_path is None:

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from .._atomic import atomic_directory
+from .._atomic import OutputSet
 from .._version import __version__
 from ..errors import ValidationError
 
@@ -216,17 +216,18 @@ class CExport:
     def write(self, directory: str | os.PathLike) -> Path:
         """Write ``<name>.h`` and ``<name>.c`` into ``directory`` as a whole.
 
-        The folder is built in a temporary sibling and moved into place only when complete
-        (:func:`hystcomp._atomic.atomic_directory`). An existing ``directory`` that is not
-        empty is refused (never merged, never deleted).
+        The files are staged beside the folder and moved in together only when complete
+        (:class:`hystcomp._atomic.OutputSet`). An existing ``directory`` that is not empty is
+        refused (never merged, never deleted).
         """
         out = Path(directory)
         if out.exists() and (not out.is_dir() or any(out.iterdir())):
             raise ValidationError(f"directory of CExport.write must not exist or be an empty "
                                   f"folder; got {str(out)!r}")
-        with atomic_directory(out) as tmp:
+        written = OutputSet([(out / fname, "directory") for fname in self.files])
+        with written:
             for fname, text in self.files.items():
-                (tmp / fname).write_text(text, encoding="utf-8")
+                written.stage(out / fname).write_text(text, encoding="utf-8")
         return out
 
     def driver(self) -> str:
