@@ -47,7 +47,7 @@ def identification_excitation(input_range: tuple[float, float], sample_time: flo
 def hysteresis_excitation(input_range: tuple[float, float], sample_time: float, *,
                           lag_time: float, loop_error: float = 1e-3, loops: int = 10,
                           floor: float = 0.1) -> Signal:
-    """A slow excitation of decaying one-sided loops, for identifying rate-independent models.
+    r"""A slow excitation of decaying one-sided loops, for identifying rate-independent models.
 
     .. math::
 
