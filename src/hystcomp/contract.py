@@ -104,12 +104,18 @@ def playback(signal: np.ndarray) -> Kernel:
                   np.zeros(1))
 
 
-def loop_kernel(controller: Any, reference: np.ndarray) -> Kernel:
+def loop_kernel(controller: Any, reference: np.ndarray, *, tuned: bool = False) -> Kernel:
     """The kernel a loop runs for ``controller`` over the known ``reference``.
 
     ``controller.kernel_for_reference(r)`` when the controller offers it; the playback of
     :func:`precompute` for an ``open_loop`` controller; ``controller.kernel()`` otherwise.
+    ``tuned=True`` (the loop replaces ``theta`` per parameter row, as batched tuning does):
+    an open-loop controller *with* tunable parameters (the inversion-free feedforward's gain)
+    runs its own kernel, since a precomputed command holds one ``theta`` only.
     """
+    if tuned and getattr(controller, "open_loop", False) and tuple(
+            getattr(controller, "tunable", ())):
+        return controller.kernel()
     special = getattr(controller, "kernel_for_reference", None)
     if special is not None:
         return special(reference)

@@ -417,7 +417,7 @@ def _batch_compiled(plant, controller, lp: _Loop, theta: np.ndarray, keep: bool)
     m, n = theta.shape[0], lp.r.size
     plant.reset()
     pk = plant.kernel()
-    ck = loop_kernel(controller, lp.r)
+    ck = loop_kernel(controller, lp.r, tuned=True)
     plant_states = np.repeat(pk.initial_state[None, :], m, axis=0)
     ctrl_states = np.repeat(ck.initial_state[None, :], m, axis=0)
     noise = _noise(plant, n)

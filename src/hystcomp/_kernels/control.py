@@ -17,7 +17,7 @@ PID state (length :data:`PID_NSTATE`)::
     s[1] e(k-1)   s[2] e(k-2)
 
 Compositions are made by factories that close over the component step functions
-(:func:`open_loop_kernel`, :func:`feedforward_plus_pid`), so the parameters of a composed kernel
+(:func:`open_loop_kernel`, :func:`feedforward_plus_pid`, :func:`inversion_free_kernel`), so the parameters of a composed kernel
 hold only arrays and numbers: numba types such a tuple in C when the step is called from Python
 (a step function inside the tuple would cost ~100 µs of typing per call). Each factory is
 memoised on its component, so a composition compiles once per process.
@@ -136,6 +136,49 @@ def feedforward_plus_pid(feedforward_step):
         return pid_core(r - y, ff, theta, pid_fixed, state[n_ff:])
 
     return hybrid_step
+
+
+#: Layout of the ``cfg`` vector of :func:`inversion_free_kernel`.
+IF_NCFG = 5
+#: State slots of :func:`inversion_free_kernel` before the internal model's state.
+IF_NSTATE = 2
+
+
+@functools.cache
+def inversion_free_kernel(model_step):
+    """Controller kernel of the inversion-free feedforward over a forward model kernel.
+
+    The internal-model integral loop of THEORY.md section 12 (Ruderman, Giostra and Sette,
+    arXiv:2502.18444, 2025), with ``n`` sub-steps of length ``Ts / n`` per sample::
+
+        for j in 1..n:  u <- sat(u + h (r(k) - yhat)),  yhat <- model.step(u),  h = K Ts / n
+
+    ``params = (theta, (model_params, cfg))`` with ``theta = [K]`` and ``cfg`` the float64
+    vector ``[Ts / n, h_max, u_min, u_max, n]``: ``h`` is clamped to ``[0, h_max]``
+    (``h_max = 1 / s_max``, the step-size limit ``K Ts s_max / n <= 1``), so a parameter row
+    beyond the limit runs at the limit instead of diverging. The integrator state is ``u``
+    itself: clamping it to ``[u_min, u_max]`` is the anti-windup (nothing integrates while
+    clamped). ``state = [u, yhat, model state]``; the measurement ``y`` is ignored.
+    """
+
+    @nb.njit(cache=False)
+    def inversion_free_step(r, y, params, state):
+        theta, fixed = params
+        model_params, cfg = fixed
+        h = min(max(theta[0] * cfg[0], 0.0), cfg[1])
+        lo = cfg[2]
+        hi = cfg[3]
+        u = state[0]
+        yhat = state[1]
+        model_state = state[IF_NSTATE:]
+        for _ in range(int(cfg[4])):
+            u = saturate(u + h * (r - yhat), lo, hi)
+            yhat = model_step(u, model_params, model_state)
+        state[0] = u
+        state[1] = yhat
+        return u
+
+    return inversion_free_step
 
 
 @nb.njit(cache=True)

@@ -1,4 +1,4 @@
-"""Controllers: inverse feedforward, discrete PID and the hybrid of both.
+"""Controllers: inverse and inversion-free feedforward, discrete PID and the hybrid.
 
 Every controller has ``reset()`` and a streaming ``step(reference_k, measurement_k) -> u_k``
 that calls the same compiled kernel as the closed loop of :func:`hystcomp.simulate.simulate`.
@@ -6,6 +6,8 @@ that calls the same compiled kernel as the closed loop of :func:`hystcomp.simula
 
 from .feedforward import InverseFeedforward
 from .hybrid import HybridController
+from .inversion_free import InversionFreeFeedforward, max_slope
 from .pid import PID
 
-__all__ = ["InverseFeedforward", "PID", "HybridController"]
+__all__ = ["InverseFeedforward", "InversionFreeFeedforward", "PID", "HybridController",
+           "max_slope"]

@@ -22,9 +22,10 @@ class HybridController(CompiledController):
     Parameters
     ----------
     feedforward : controller or model
-        The feedforward part: a controller without tunable parameters (e.g.
-        :class:`InverseFeedforward`), or a model, which is wrapped in
-        :class:`InverseFeedforward`.
+        The feedforward part: a controller (e.g. :class:`InverseFeedforward`,
+        :class:`InversionFreeFeedforward`), or a model, which is wrapped in
+        :class:`InverseFeedforward`. Its own tunable parameters (the inversion-free gain) stay
+        at their values: the hybrid's :attr:`tunable` are the PID's.
     pid : PID
         Gains, form and anti-windup of the feedback part.
     u_min, u_max : float, optional
@@ -51,9 +52,6 @@ class HybridController(CompiledController):
             raise TypeError("feedforward of HybridController must be a controller or model "
                             f"with kernel() (InverseFeedforward, PIModel, StopPIModel); got "
                             f"{type(feedforward).__name__}")
-        if tuple(feedforward.tunable) != ():
-            raise TypeError("feedforward of HybridController must have no tunable parameters; "
-                            f"got tunable = {tuple(feedforward.tunable)}")
         if not isinstance(pid, PID):
             raise TypeError(f"pid of HybridController must be a PID; got {type(pid).__name__}")
         self.feedforward = feedforward
