@@ -36,21 +36,19 @@ def _probe(u_min: float, u_max: float) -> np.ndarray:
 def max_slope(model, u_min: float, u_max: float) -> float:
     """The largest slope ``s_max = max dy/du`` of a forward model on ``[u_min, u_max]``.
 
-    Classical PI (:class:`~hystcomp.models.PIModel`), exact: every play operator moves with
-    slope 1 once the input has travelled twice its threshold since the last reversal, so the
-    slope on a branch is ``p0 + sum of w_i over r_i < travel / 2``; ``s_max`` is ``p0`` plus the
-    largest prefix sum of the weights ordered by threshold (prefixes reachable with a travel
-    up to ``u_max - u_min``). Any other model (modified / generalized PI, Preisach, KP, yours),
-    numerically: the largest difference quotient ``dy / du`` of the model's own kernel, from its
+    Classical PI (:class:`~hystcomp.models.PIModel`), an upper bound that is exact once the
+    input travels twice the largest threshold: a play operator moves with slope 1 or stands
+    still, and after a reversal they resume in the order of their thresholds, so the slope on a
+    branch is ``p0`` plus a prefix sum of the weights ordered by threshold; ``s_max`` is ``p0``
+    plus the largest such prefix sum (``u_min``, ``u_max`` are only checked). Any other model
+    (modified / generalized PI, Preisach, KP, yours), numerically: the largest difference quotient ``dy / du`` of the model's own kernel, from its
     initial state, over a probe of full-range sweeps and nested loops in steps of
     ``(u_max - u_min) / 1999`` (a slope confined to a shorter stretch is averaged over a step).
     """
     u_min = as_float(u_min, "u_min", "max_slope")
     u_max = as_float(u_max, "u_max", "max_slope", low=u_min, low_open=True)
     if isinstance(model, PIModel):
-        order = np.argsort(model.thresholds, kind="stable")
-        reach = model.thresholds[order] < 0.5 * (u_max - u_min)
-        prefix = np.cumsum(model.weights[order][reach])
+        prefix = np.cumsum(model.weights[np.argsort(model.thresholds, kind="stable")])
         return float(model.p0 + max(0.0, prefix.max(initial=0.0)))
     mk = model.kernel()
     x = _probe(u_min, u_max)
