@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 
 from hystcomp.contract import Kernel, precompute
-from hystcomp.control import PID, HybridController, InversionFreeFeedforward, max_slope
+from hystcomp.control import (PID, HybridController, InverseFeedforward,
+                              InversionFreeFeedforward, max_slope)
 from hystcomp.errors import ValidationError
-from hystcomp.models import PIModel
+from hystcomp.models import KPModel, PIModel
+from hystcomp.models.preisach import hysteron_grid
 from hystcomp.plants import PIPlant
 from hystcomp.simulate import simulate, simulate_batch
 
@@ -191,3 +193,22 @@ def test_bad_model_and_missing_range_and_step_inputs():
         ff(1.0).step(float("nan"))
     with pytest.raises(ValidationError, match="theta"):
         ff(1.0).with_params([1.0, 2.0])
+
+
+def test_kp_family_inversion_free_tends_to_the_bisection_inverse():
+    """A KP model (flat below and above its hysterons, no invertibility needed here): the
+    inversion-free command tends to the model's exact (bisection) inverse as K grows, with the
+    lag ~ 1/K, and InverseFeedforward runs that inverse from the model's inverse_state."""
+    alpha, beta, spacing = hysteron_grid((0.0, 1.0), 12)
+    model = KPModel(alpha, beta, np.full(alpha.size, 1.0 / alpha.size), spacing, (0.0, 1.0),
+                    linear=0.05)
+    t = np.arange(6000) * TS
+    r = 0.1 + 0.35 * (1 - np.cos(2 * np.pi * 2.0 * t))
+    exact, _ = model.inverse().run(r, model.inverse_state())
+    inv = InverseFeedforward(model.inverse(), initial_state=model.inverse_state())
+    np.testing.assert_array_equal(inv.signal(r), exact)
+    c = InversionFreeFeedforward(model, 1.0, sample_time=TS)
+    # past the first 50 ms (the start from y = 0 towards r(0) = 0.1)
+    errs = [np.max(np.abs(model(c.with_gain(k).signal(r)) - r)[500:]) for k in (200.0, 800.0)]
+    assert errs[1] < errs[0] / 3.0
+    assert errs[1] < 0.02 * np.ptp(r)
