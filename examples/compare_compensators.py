@@ -23,9 +23,9 @@ more such swarm on its open loop, bounded by the step-size limit (the inverse-ba
 have nothing to tune there). The figure of merit is the paper's error rate
 (:func:`hystcomp.metrics.error_rate_percent`, max |e| over the reference range) against the
 measured output. The onset columns
-split the hybrid's RMS error into the window where the reference is in the lowest 10 % of its
-range (the MSMA's onset, where the slope vanishes and the inversion-free lag
-``e ~ dr/dt / (K s)`` peaks) and the rest.
+split the undisturbed hybrid's error rate into the window where the reference is in the lowest
+10 % of its range (the MSMA's onset, where the slope vanishes and the inversion-free lag
+``e ~ dr/dt / (K s)`` peaks) and the rest; the hybrid's error rate is the larger of the two.
 
 Plants: the default :class:`~hystcomp.plants.MSMAActuator`; an asymmetric Bouc-Wen plant;
 a Preisach plant behind second-order mechanics (:class:`~hystcomp.plants.HammersteinPlant`).
@@ -171,9 +171,11 @@ def _tune_pi(ff, case: Case, lo: float, hi: float, quick: bool):
 
 
 def _onset_split(e: np.ndarray, r: np.ndarray) -> tuple[float, float]:
-    """RMS error where r is in the lowest 10 % of its range, and elsewhere."""
+    """The error rate ``100 max|e| / range(r)`` over the samples where r is in the lowest 10 %
+    of its range (the onset window), and over the others: the larger is the error rate."""
     low = r <= r.min() + 0.1 * np.ptp(r)
-    return float(np.sqrt(np.mean(e[low] ** 2))), float(np.sqrt(np.mean(e[~low] ** 2)))
+    rate = 100.0 * np.abs(e) / np.ptp(r)
+    return float(rate[low].max()), float(rate[~low].max())
 
 
 def study(case: Case, quick: bool) -> dict:
@@ -198,7 +200,7 @@ def study(case: Case, quick: bool) -> dict:
                 row[label + dist_label] = error_rate_percent(res.e, r, case.start)
                 if not dist_label:
                     signals[(name, label)] = res.e
-        row["hybrid_onset_rms"], row["hybrid_elsewhere_rms"] = _onset_split(
+        row["hybrid_onset"], row["hybrid_elsewhere"] = _onset_split(
             signals[(name, "hybrid")][case.start:], r[case.start:])
         rows[name] = row
     ifree = ffs["inversion_free"]
@@ -209,11 +211,11 @@ def study(case: Case, quick: bool) -> dict:
 
 
 COLUMNS = ("open_loop", "open_loop_disturbed", "hybrid", "hybrid_disturbed",
-           "hybrid_onset_rms", "hybrid_elsewhere_rms")
+           "hybrid_onset", "hybrid_elsewhere")
 
 
 def table(result: dict) -> str:
-    """The plant's table as text (error rates in %, onset split in output units)."""
+    """The plant's table as text (error rates in %)."""
     head = (f"{result['plant']}: selected model {result['model']}, inversion-free K = "
             f"{result['inversion_free_gain']:.4g} (limit {result['gain_limit']:.4g}, "
             f"s_max {result['model_max_slope']:.4g}, {SUBSTEPS} sub-steps)")

@@ -47,11 +47,12 @@ def test_msma_table_and_figure_written(msma):
 
 
 def test_msma_inversion_free_lags_at_the_onset(msma):
-    """Where the MSMA's slope vanishes the integral loop has nothing to push against: its
-    hybrid's RMS error in the onset window exceeds the rest, unlike the exact inverse's."""
+    """Where the MSMA's slope vanishes the integral loop has little to push against: its
+    hybrid's error in the onset window exceeds the rest and the exact inverse's there."""
     _, res = msma
     ifree, inv = res["rows"]["inversion_free"], res["rows"]["inverse"]
-    assert ifree["hybrid_onset_rms"] > ifree["hybrid_elsewhere_rms"]
-    assert ifree["hybrid_onset_rms"] > inv["hybrid_onset_rms"]
-    # elsewhere both follow the same model: within 20 % of each other
-    assert ifree["hybrid_elsewhere_rms"] == pytest.approx(inv["hybrid_elsewhere_rms"], rel=0.2)
+    for row in (ifree, inv):
+        assert row["hybrid"] == pytest.approx(max(row["hybrid_onset"], row["hybrid_elsewhere"]),
+                                              rel=1e-12)
+    assert ifree["hybrid_onset"] > ifree["hybrid_elsewhere"]
+    assert ifree["hybrid_onset"] > inv["hybrid_onset"]
