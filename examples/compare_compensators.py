@@ -113,7 +113,8 @@ def _preisach_dynamics(quick: bool) -> Case:
         return HammersteinPlant(static, LinearDynamics.second_order(150.0, 0.6, ts),
                                 noise_rms=1e-3, seed=13, sample_time=ts)
 
-    ref = one_sided_sinusoid(0.4, 1.0, ts, 1.0, offset=0.45).values
+    # from the plant's rest output y = 0 (all relays down at u = 0) up to 0.8 of its 1.1 reach
+    ref = one_sided_sinusoid(0.4, 1.0, ts, 1.0, offset=0.4).values
     return Case("preisach_dynamics", make, ts, ref, 2 * 0.6 / (2 * np.pi * 150.0),
                 ((0.0, 2.0), (0.0, 2000.0)), 24)
 
