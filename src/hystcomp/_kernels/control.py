@@ -123,17 +123,22 @@ def open_loop_kernel(model_step):
 def feedforward_plus_pid(feedforward_step):
     """Controller kernel ``u = sat(ff(r, y) + u_PID(r - y))`` over a feedforward kernel.
 
-    ``params = (theta, (ff_params, pid_fixed, n_ff))`` with ``theta`` the PID gains;
+    ``params = (theta, (ff_params, pid_fixed, n_ff, slot))`` with ``theta`` the PID gains;
     ``state = [feedforward state (n_ff), PID state]``. The saturation and the PID's
-    anti-windup act on the total command (Zhou et al. 2016, Fig. 5).
+    anti-windup act on the total command (Zhou et al. 2016, Fig. 5). ``slot >= 0`` is the
+    index in the feedforward's state where the total command is written after each sample
+    (an adaptive feedforward learns from the command the plant received); -1 for none.
     """
 
     @nb.njit(cache=False)
     def hybrid_step(r, y, params, state):
         theta, fixed = params
-        ff_params, pid_fixed, n_ff = fixed
+        ff_params, pid_fixed, n_ff, slot = fixed
         ff = feedforward_step(r, y, ff_params, state[:n_ff])
-        return pid_core(r - y, ff, theta, pid_fixed, state[n_ff:])
+        u = pid_core(r - y, ff, theta, pid_fixed, state[n_ff:])
+        if slot >= 0:
+            state[slot] = u
+        return u
 
     return hybrid_step
 

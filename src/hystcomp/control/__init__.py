@@ -4,8 +4,9 @@ Every controller has ``reset()`` and a streaming ``step(reference_k, measurement
 that calls the same compiled kernel as the closed loop of :func:`hystcomp.simulate.simulate`.
 """
 
+from .adaptive import AdaptiveInverseFeedforward
 from .feedforward import InverseFeedforward
 from .hybrid import HybridController
 from .pid import PID
 
-__all__ = ["InverseFeedforward", "PID", "HybridController"]
+__all__ = ["InverseFeedforward", "AdaptiveInverseFeedforward", "PID", "HybridController"]

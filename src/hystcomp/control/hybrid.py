@@ -38,7 +38,10 @@ class HybridController(CompiledController):
     :func:`hystcomp._kernels.control.feedforward_plus_pid` over the feedforward's kernel, with
     ``tunable = ("kp", "ki", "kd")`` (the PID's). Over a known reference
     (:meth:`kernel_for_reference`) an open-loop feedforward is precomputed once and replayed,
-    which gives the same commands bitwise. :meth:`step` refuses non-finite inputs;
+    which gives the same commands bitwise. A feedforward that reads the measurement (e.g.
+    :class:`~hystcomp.control.AdaptiveInverseFeedforward`) runs per sample; one that declares
+    ``applied_command_index`` gets the total saturated command written into that slot of its
+    state after every sample. :meth:`step` refuses non-finite inputs;
     :meth:`step_unchecked` is the unchecked fast path.
     """
 
@@ -67,7 +70,9 @@ class HybridController(CompiledController):
     def _compose(self, ff: Kernel) -> Kernel:
         pid = self.pid.kernel()
         n_ff = ff.initial_state.size
-        fixed = (ff.params, self.pid.fixed_vector(self.u_min, self.u_max), n_ff)
+        slot = getattr(self.feedforward, "applied_command_index", None)
+        fixed = (ff.params, self.pid.fixed_vector(self.u_min, self.u_max), n_ff,
+                 -1 if slot is None else int(slot))
         return Kernel(_kc.feedforward_plus_pid(ff.step), (pid.params[0], fixed),
                       np.concatenate((ff.initial_state, pid.initial_state)))
 

@@ -1,0 +1,168 @@
+"""Adaptive inverse feedforward kernel: a stop-form inverse whose weights RWLS adapts online
+(THEORY.md section 13).
+
+Controller kernel ``step(r, y, params, state) -> u`` with ``params = (theta0, fixed)``:
+``theta0`` is empty (no tunable parameters) and ``fixed = (thresholds, options)``, ``options``
+a float64 vector of length :data:`ADAPTIVE_NOPTIONS`::
+
+    o[0] lambda (forgetting factor)   o[1] trace cap T   o[2] dead zone on |eps| (input unit)
+    o[3] eps_a (least linear weight)  o[4] least swing of y between reversals
+    o[5] hold (samples adaptation stays on after a reversal)
+    o[6] u_min   o[7] u_max
+
+With ``n`` thresholds the weights are ``theta = [a, b_1..b_n, c]`` (``m = n + 2``) and the
+regressor of a signal ``x`` is ``phi = [x, E_{r_1}[x], .., E_{r_n}[x], 1]``. State layout
+(offsets from :func:`adaptive_layout`)::
+
+    [0] u(k-1), the command applied at the previous sample (a composition may overwrite it
+        with its total command; see hystcomp._kernels.control.feedforward_plus_pid)
+    [1] 1 once a command was issued
+    [2] r(k-1)   [3] y(k-2), the last inputs of the two stop banks
+    [4] direction of y (+1 rising, -1 falling, 0 unknown)  [5] extremum of y since the last
+        reversal   [6] samples since the last reversal
+    [7] updates   [8] samples skipped by the dead zone   [9] samples frozen (no excitation)
+    [10] rejected updates   [11] trace clips   (the two RWLS counters)
+    [12] pending scale f of P = f (S - k k')
+    [13] RWLS target (scratch)   [14] sample weight (1)
+    then: stops of r (n), stops of y (n), theta (m), phi (m), pending k (m), g (m), S (m*m)
+
+At sample k with the measurement ``y = y(k-1)`` (the output of ``u(k-1)``):
+
+1. the stop bank of y and the excitation monitor advance with y;
+2. if a command was issued and y reversed with a swing >= o[4] within the last o[5]
+   samples: ``eps = u(k-1) - phi(y)' theta``; unless ``|eps| < o[2]`` one RWLS update
+   (:func:`hystcomp._kernels.rwls.rwls_run`, with the trace cap), then the projection
+   ``b_i <- max(b_i, 0)``, ``a <- max(a, o[3])`` (Euclidean, P kept; THEORY.md section 13);
+3. ``u(k) = sat(phi(r)' theta)`` from the stop bank of r, stored in slot 0.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+
+from .operators import stop_value
+from .plants import saturate
+from .rwls import rwls_run
+
+ADAPTIVE_NOPTIONS = 8
+#: Scalar slots before the vectors of the state.
+ADAPTIVE_NHEAD = 15
+#: Slots of the diagnostics counters.
+UPDATES, DEAD_ZONE, FROZEN, REJECTED, CLIPS = 7, 8, 9, 10, 11
+
+
+@nb.njit(cache=True)
+def adaptive_layout(n):
+    """Offsets of (stops of r, stops of y, theta, phi, k, g, S) for ``n`` thresholds."""
+    m = n + 2
+    er = ADAPTIVE_NHEAD
+    ey = er + n
+    th = ey + n
+    ph = th + m
+    kp = ph + m
+    g = kp + m
+    s = g + m
+    return er, ey, th, ph, kp, g, s, s + m * m
+
+
+@nb.njit(cache=True)
+def _excited(y, o, state):
+    """Advance the reversal monitor with ``y``; whether adaptation is on at this sample.
+
+    A reversal is counted when y retreats by the swing ``o[4]`` from its extremum since the
+    previous reversal (so consecutive turning points differ by at least the swing).
+    """
+    swing = o[4]
+    d = state[4]
+    ext = state[5]
+    age = state[6] + 1.0
+    if d > 0.0:
+        if y > ext:
+            ext = y
+        elif y < ext - swing:
+            d, ext, age = -1.0, y, 0.0
+    elif d < 0.0:
+        if y < ext:
+            ext = y
+        elif y > ext + swing:
+            d, ext, age = 1.0, y, 0.0
+    elif y > ext + swing:  # first move away from the start: a direction, not a reversal
+        d, ext = 1.0, y
+    elif y < ext - swing:
+        d, ext = -1.0, y
+    state[4] = d
+    state[5] = ext
+    state[6] = age
+    return age < o[5]
+
+
+@nb.njit(cache=True)
+def _regressor(x, x_prev, thresholds, e, phi):
+    """phi = [x, E_r(x) with E advanced in place, 1]."""
+    n = thresholds.size
+    dx = x - x_prev
+    phi[0] = x
+    for i in range(n):
+        e[i] = stop_value(dx, thresholds[i], e[i])
+        phi[i + 1] = e[i]
+    phi[n + 1] = 1.0
+
+
+@nb.njit(cache=True)
+def adaptive_inverse_step(r, y, params, state):
+    """One sample of the adaptive stop-form inverse (module docstring)."""
+    thresholds, o = params[1]
+    n = thresholds.size
+    m = n + 2
+    er, ey, th, ph, kp, g, s, end = adaptive_layout(n)
+    theta = state[th:ph]
+    phi = state[ph:kp]
+    _regressor(y, state[3], thresholds, state[ey:th], phi)
+    state[3] = y
+    on = _excited(y, o, state)
+    if state[1] != 0.0:
+        if not on:
+            state[FROZEN] += 1.0
+        else:
+            pred = 0.0
+            for i in range(m):
+                pred += phi[i] * theta[i]
+            target = state[0]
+            if abs(target - pred) < o[2]:
+                state[DEAD_ZONE] += 1.0
+            else:
+                state[13] = target
+                state[UPDATES] += 1.0
+                state[12] = rwls_run(state[s:end].reshape((m, m)), state[kp:g], state[12],
+                                     theta, phi.reshape((1, m)), state[13:14], state[14:15],
+                                     o[0], o[1], state[g:s], state[REJECTED:CLIPS + 1])[0]
+                theta[0] = max(theta[0], o[3])
+                for i in range(1, n + 1):
+                    theta[i] = max(theta[i], 0.0)
+    # the command from the stop bank of the reference (phi is reused as scratch)
+    _regressor(r, state[2], thresholds, state[er:ey], phi)
+    state[2] = r
+    v = 0.0
+    for i in range(m):
+        v += phi[i] * theta[i]
+    u = saturate(v, o[6], o[7])
+    state[0] = u
+    state[1] = 1.0
+    return u
+
+
+@nb.njit(cache=True)
+def adaptive_replay(params, state, r, ym, applied, every, out):
+    """Step the kernel over a record; ``out[j]`` = theta after sample ``j * every``.
+
+    ``applied[k]`` (if not NaN) replaces the command in slot 0 after sample k, as a
+    composition does.
+    """
+    n = params[1][0].size
+    th = adaptive_layout(n)[2]
+    for k in range(r.size):
+        adaptive_inverse_step(r[k], ym[k], params, state)
+        if applied[k] == applied[k]:
+            state[0] = applied[k]
+        if k % every == 0:
+            out[k // every, :] = state[th:th + n + 2]

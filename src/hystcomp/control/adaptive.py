@@ -1,0 +1,228 @@
+"""Adaptive inverse feedforward: the stop-form inverse re-identified online (THEORY.md
+section 13)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._kernels import adaptive as _ka
+from .._validation import as_float, as_int, as_signal
+from ..contract import Kernel
+from ..errors import ShapeError, ValidationError
+from ..models import StopPIModel
+from ._base import CompiledController
+
+__all__ = ["AdaptiveInverseFeedforward"]
+
+_NAME = "AdaptiveInverseFeedforward"
+
+
+class AdaptiveInverseFeedforward(CompiledController):
+    """Inverse feedforward whose stop-form weights RWLS with forgetting adapts in the loop.
+
+    .. math::
+
+        u(k) = \\mathrm{sat}\\bigl(\\varphi(y_d)(k)^T\\theta(k)\\bigr),\\qquad
+        \\varphi(x) = [x,\\ E_{r_1}[x],\\ \\dots,\\ E_{r_n}[x],\\ 1],\\qquad
+        \\theta = [a,\\ b_1..b_n,\\ c]
+
+    and at every sample the direct-inverse regression of Zhou et al. 2016, section 2.3, on the
+    last applied command and the measurement it produced (THEORY.md sections 4 and 13):
+    :math:`\\varepsilon = u(k-1) - \\varphi(y)(k-1)^T\\theta`, one RWLS update with forgetting
+    factor :math:`\\lambda`, then the projection :math:`b_i \\leftarrow \\max(b_i, 0)`,
+    :math:`a \\leftarrow \\max(a, \\epsilon_a)`, which keeps the inverse invertible
+    (:math:`a > 0, b_i \\ge 0` makes the implied forward PI's cumulative slopes positive).
+
+    Parameters
+    ----------
+    inverse_model : StopPIModel
+        The starting inverse (y -> u), e.g. ``identify_inverse(...).model``: its thresholds
+        stay, its weights ``a, b, c`` are the initial :math:`\\theta` (projected once).
+    forgetting_factor : float, default 0.9999
+        :math:`\\lambda \\in (0, 1]`; memory about :math:`1/(1-\\lambda)` samples. Choose it
+        long against the excitation period and short against the drift.
+    initial_covariance : float, default 1e-2
+        :math:`P(0) = \\delta I`; small: the starting inverse is trusted.
+    max_trace : float, optional
+        Trace cap :math:`T` (:math:`P \\leftarrow P\\,T/\\mathrm{tr}\\,P` when exceeded);
+        default :math:`m\\delta`, the trace of :math:`P(0)` (``m = n + 2`` weights).
+    dead_zone : float, default 0
+        No update while :math:`|\\varepsilon| <` ``dead_zone`` (input unit); set it to 2-3 noise
+        standard deviations mapped to the input (noise RMS times the inverse slope).
+    min_linear_weight : float, default 1e-6
+        :math:`\\epsilon_a > 0` of the projection.
+    min_swing : float, optional
+        Excitation monitor: a reversal of the measurement counts once y retreats by this
+        much from its extremum; default twice the smallest positive threshold (a stop
+        operator carries information only after a reversal of peak-to-peak :math:`\\ge 2r`).
+    hold : int, optional
+        Adaptation is on for ``hold`` samples after each counted reversal and frozen
+        otherwise (a constant setpoint excites nothing, and with :math:`\\lambda < 1` would wind
+        P up); default :math:`\\lceil 1/(1-\\lambda)\\rceil` (unbounded for :math:`\\lambda = 1`:
+        on for good after the first reversal).
+    u_min, u_max : float, optional
+        Saturation of the command (set the plant's input range so that the regression sees
+        the input the plant received).
+
+    Notes
+    -----
+    Regressors from the measured output (the direct-inverse regression needs the plant's
+    actual output; :math:`\\varphi(y_d)` would regress the command on itself). The measurement
+    noise then enters :math:`\\varphi` (errors in variables, an attenuation bias of the
+    weights of order (noise / excitation)^2, THEORY.md section 13); the dead zone keeps pure
+    noise from driving updates. The command itself is computed from the stop bank of
+    :math:`y_d` as in :class:`~hystcomp.control.InverseFeedforward`.
+
+    Contract: ``tunable = ()``, ``open_loop = False`` (the step reads y), no sample time. The
+    kernel is :func:`hystcomp._kernels.adaptive.adaptive_inverse_step`; state slot
+    :attr:`applied_command_index` holds the last command, and
+    :class:`~hystcomp.control.HybridController` writes its total saturated command there, so
+    inside the hybrid the regression sees what the plant received. With
+    ``initial_covariance`` tiny and adaptation never on, the command equals
+    :class:`InverseFeedforward` of the same model.
+
+    Examples
+    --------
+    >>> from hystcomp.models import StopPIModel
+    >>> ff = AdaptiveInverseFeedforward(StopPIModel(1.0, [0.0, 0.5], [0.0, 0.5]))
+    >>> round(ff.step(1.0, 0.0), 12)
+    1.5
+    """
+
+    open_loop = False
+    #: State slot of the last applied command (see Notes).
+    applied_command_index = 0
+
+    def __init__(self, inverse_model: StopPIModel, *, forgetting_factor: float = 0.9999,
+                 initial_covariance: float = 1e-2, max_trace: float | None = None,
+                 dead_zone: float = 0.0, min_linear_weight: float = 1e-6,
+                 min_swing: float | None = None, hold: int | None = None,
+                 u_min: float | None = None, u_max: float | None = None) -> None:
+        if not isinstance(inverse_model, StopPIModel):
+            raise TypeError(f"inverse_model of {_NAME} must be a StopPIModel (e.g. "
+                            f"identify_inverse(...).model); got {type(inverse_model).__name__}")
+        self.inverse_model = inverse_model
+        self.thresholds = np.ascontiguousarray(inverse_model.thresholds, dtype=np.float64)
+        n = self.thresholds.size
+        lam = as_float(forgetting_factor, "forgetting_factor", _NAME, low=0.0, high=1.0,
+                       low_open=True)
+        delta = as_float(initial_covariance, "initial_covariance", _NAME, low=0.0,
+                         low_open=True)
+        cap = (n + 2) * delta if max_trace is None else as_float(
+            max_trace, "max_trace", _NAME, low=0.0, low_open=True)
+        dz = as_float(dead_zone, "dead_zone", _NAME, low=0.0)
+        eps_a = as_float(min_linear_weight, "min_linear_weight", _NAME, low=0.0, low_open=True)
+        if min_swing is None:
+            positive = self.thresholds[self.thresholds > 0.0]
+            if positive.size == 0:
+                raise ValidationError(f"min_swing of {_NAME} has no default when every "
+                                      "threshold is 0; pass it")
+            min_swing = 2.0 * float(positive[0])
+        swing = as_float(min_swing, "min_swing", _NAME, low=0.0, low_open=True)
+        if hold is None:
+            hold_v = math.inf if lam == 1.0 else float(math.ceil(1.0 / (1.0 - lam)))
+        else:
+            hold_v = float(as_int(hold, "hold", _NAME, low=1))
+        lo = -math.inf if u_min is None else as_float(u_min, "u_min", _NAME)
+        hi = math.inf if u_max is None else as_float(u_max, "u_max", _NAME)
+        if not lo < hi:
+            raise ValidationError(f"u_min, u_max of {_NAME} must satisfy u_min < u_max; got "
+                                  f"{lo!r}, {hi!r}")
+        self.forgetting_factor, self.initial_covariance, self.max_trace = lam, delta, cap
+        self.dead_zone, self.min_linear_weight, self.min_swing = dz, eps_a, swing
+        self.hold, self.u_min, self.u_max = hold_v, lo, hi
+        self._options = np.array([lam, cap, dz, eps_a, swing, hold_v, lo, hi])
+        self._start_streaming()
+
+    def _initial_state(self) -> np.ndarray:
+        n = self.thresholds.size
+        m = n + 2
+        er, ey, th, ph, kp, g, s, end = _ka.adaptive_layout(n)
+        state = np.zeros(end)
+        state[6] = self.hold  # frozen until the first reversal
+        state[12] = 1.0  # no pending downdate
+        state[14] = 1.0  # sample weight
+        theta = np.concatenate(([self.inverse_model.linear_weight], self.inverse_model.weights,
+                                [self.inverse_model.offset]))
+        theta[0] = max(theta[0], self.min_linear_weight)
+        theta[1:n + 1] = np.maximum(theta[1:n + 1], 0.0)
+        state[th:ph] = theta
+        state[s:end] = (np.eye(m) * self.initial_covariance).ravel()
+        return state
+
+    def kernel(self) -> Kernel:
+        """The adaptive inverse's kernel (:mod:`hystcomp._kernels.adaptive`)."""
+        return Kernel(_ka.adaptive_inverse_step,
+                      (np.zeros(0), (self.thresholds.copy(), self._options.copy())),
+                      self._initial_state())
+
+    def with_params(self, theta) -> "AdaptiveInverseFeedforward":
+        """Itself (no tunable parameters; ``theta`` must be empty)."""
+        self._theta(theta)
+        return self
+
+    # -- the streaming state -------------------------------------------------------------
+    def _slices(self, state: np.ndarray | None):
+        st = self._state if state is None else state
+        return st, _ka.adaptive_layout(self.thresholds.size)
+
+    def weights(self, state: np.ndarray | None = None) -> np.ndarray:
+        """:math:`\\theta = [a, b_1..b_n, c]` (of the streaming state, or of ``state``)."""
+        st, (er, ey, th, ph, kp, g, s, end) = self._slices(state)
+        return st[th:ph].copy()
+
+    def covariance(self, state: np.ndarray | None = None) -> np.ndarray:
+        """:math:`P = f (S - k k^T)`, symmetric (from the stored upper triangle)."""
+        st, (er, ey, th, ph, kp, g, s, end) = self._slices(state)
+        m = self.thresholds.size + 2
+        S = np.triu(st[s:end].reshape(m, m))
+        S = S + np.triu(S, 1).T
+        k = st[kp:g]
+        return st[12] * (S - np.outer(k, k))
+
+    def counters(self, state: np.ndarray | None = None) -> dict[str, int]:
+        """Samples updated, skipped by the dead zone, frozen (no excitation), rejected by
+        RWLS, and updates whose covariance the trace cap scaled."""
+        st, _ = self._slices(state)
+        return {name: int(st[i]) for name, i in
+                (("updates", _ka.UPDATES), ("dead_zone", _ka.DEAD_ZONE),
+                 ("frozen", _ka.FROZEN), ("rejected", _ka.REJECTED),
+                 ("trace_clips", _ka.CLIPS))}
+
+    def model(self, state: np.ndarray | None = None) -> StopPIModel:
+        """The current inverse as a :class:`StopPIModel` (same thresholds and units)."""
+        w = self.weights(state)
+        n = self.thresholds.size
+        m = self.inverse_model
+        return StopPIModel(float(w[0]), self.thresholds, w[1:n + 1], float(w[n + 1]),
+                           input_unit=m.input_unit, output_unit=m.output_unit)
+
+    def replay(self, reference, measurement, applied=None, *, every: int = 1
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """The weights over a recorded run, from the initial state (the streaming state is not
+        touched): ``(k, theta[k])`` every ``every`` samples.
+
+        ``measurement[k]`` is what the controller read at sample k (in
+        :func:`~hystcomp.simulate.simulate`: ``y[k-1]``, and ``r[0]`` at k = 0); ``applied``
+        the command the plant received (the hybrid's total; default: this controller's own
+        commands). The kernel steps over the record, so the weights are bitwise those of the
+        run.
+        """
+        r = as_signal(reference, "reference", f"{_NAME}.replay")
+        ym = as_signal(measurement, "measurement", f"{_NAME}.replay")
+        ua = np.full(r.size, np.nan) if applied is None else as_signal(
+            applied, "applied", f"{_NAME}.replay")
+        if ym.size != r.size or ua.size != r.size:
+            raise ShapeError(f"reference, measurement and applied of {_NAME}.replay must have "
+                             f"one length; got {r.size}, {ym.size}, {ua.size}")
+        step = as_int(every, "every", f"{_NAME}.replay", low=1)
+        k = self.kernel()
+        idx = np.arange(0, r.size, step)
+        out = np.empty((idx.size, self.thresholds.size + 2))
+        _ka.adaptive_replay(k.params, k.fresh_state(), r, ym, ua, step, out)
+        return idx, out
+
+    def __repr__(self) -> str:
+        return (f"{_NAME}({self.inverse_model!r}, forgetting_factor={self.forgetting_factor!r})")
