@@ -8,7 +8,8 @@ a float64 vector of length :data:`ADAPTIVE_NOPTIONS`::
     o[0] lambda (forgetting factor)   o[1] trace cap T   o[2] dead zone on |eps| (input unit)
     o[3] eps_a (least linear weight)  o[4] least swing of y between reversals
     o[5] hold (samples adaptation stays on after a reversal)
-    o[6] u_min   o[7] u_max
+    o[6] u_min   o[7] u_max   o[8], o[9] the band of y where updates are made (outside it,
+    e.g. in an actuator's dead zone or saturation, the input is not a function of the output)
 
 With ``n`` thresholds the weights are ``theta = [a, b_1..b_n, c]`` (``m = n + 2``) and the
 regressor of a signal ``x`` is ``phi = [x, E_{r_1}[x], .., E_{r_n}[x], 1]``. State layout
@@ -29,7 +30,7 @@ regressor of a signal ``x`` is ``phi = [x, E_{r_1}[x], .., E_{r_n}[x], 1]``. Sta
 At sample k with the measurement ``y = y(k-1)`` (the output of ``u(k-1)``):
 
 1. the stop bank of y and the excitation monitor advance with y;
-2. if a command was issued and y reversed with a swing >= o[4] within the last o[5]
+2. if a command was issued, o[8] < y < o[9] and y reversed with a swing >= o[4] within the last o[5]
    samples: ``eps = u(k-1) - phi(y)' theta``; unless ``|eps| < o[2]`` one RWLS update
    (:func:`hystcomp._kernels.rwls.rwls_run`, with the trace cap), then the projection
    ``b_i <- max(b_i, 0)``, ``a <- max(a, o[3])`` (Euclidean, P kept; THEORY.md section 13);
@@ -44,7 +45,7 @@ from .operators import stop_value
 from .plants import saturate
 from .rwls import rwls_run
 
-ADAPTIVE_NOPTIONS = 8
+ADAPTIVE_NOPTIONS = 10
 #: Scalar slots before the vectors of the state.
 ADAPTIVE_NHEAD = 15
 #: Slots of the diagnostics counters.
@@ -120,7 +121,7 @@ def adaptive_inverse_step(r, y, params, state):
     _regressor(y, state[3], thresholds, state[ey:th], phi)
     state[3] = y
     on = _excited(y, o, state)
-    if state[1] != 0.0:
+    if state[1] != 0.0 and o[8] < y < o[9]:
         if not on:
             state[FROZEN] += 1.0
         else:

@@ -65,6 +65,10 @@ class AdaptiveInverseFeedforward(CompiledController):
     u_min, u_max : float, optional
         Saturation of the command (set the plant's input range so that the regression sees
         the input the plant received).
+    output_band : (float, float), optional
+        Updates only while ``low < y < high``: outside, in an actuator's dead zone or
+        saturation, the input is not a function of the output (the band weighting of
+        :func:`~hystcomp.experiments.identify_inverse`). Default: everywhere.
 
     Notes
     -----
@@ -99,7 +103,8 @@ class AdaptiveInverseFeedforward(CompiledController):
                  initial_covariance: float = 1e-2, max_trace: float | None = None,
                  dead_zone: float = 0.0, min_linear_weight: float = 1e-6,
                  min_swing: float | None = None, hold: int | None = None,
-                 u_min: float | None = None, u_max: float | None = None) -> None:
+                 u_min: float | None = None, u_max: float | None = None,
+                 output_band: tuple[float, float] | None = None) -> None:
         if not isinstance(inverse_model, StopPIModel):
             raise TypeError(f"inverse_model of {_NAME} must be a StopPIModel (e.g. "
                             f"identify_inverse(...).model); got {type(inverse_model).__name__}")
@@ -133,7 +138,18 @@ class AdaptiveInverseFeedforward(CompiledController):
         self.forgetting_factor, self.initial_covariance, self.max_trace = lam, delta, cap
         self.dead_zone, self.min_linear_weight, self.min_swing = dz, eps_a, swing
         self.hold, self.u_min, self.u_max = hold_v, lo, hi
-        self._options = np.array([lam, cap, dz, eps_a, swing, hold_v, lo, hi])
+        if output_band is None:
+            band = (-math.inf, math.inf)
+        else:
+            try:
+                band = tuple(float(v) for v in output_band)
+            except (TypeError, ValueError):
+                band = ()
+            if len(band) != 2 or not band[0] < band[1]:
+                raise ValidationError(f"output_band of {_NAME} must be a pair (low, high) "
+                                      f"with low < high; got {output_band!r}")
+        self.output_band = band
+        self._options = np.array([lam, cap, dz, eps_a, swing, hold_v, lo, hi, *band])
         self._start_streaming()
 
     def _initial_state(self) -> np.ndarray:
