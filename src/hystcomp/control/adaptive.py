@@ -11,7 +11,7 @@ from .._kernels import adaptive as _ka
 from .._validation import as_float, as_int, as_signal
 from ..contract import Kernel
 from ..errors import ShapeError, ValidationError
-from ..models import StopPIModel
+from ..models import PIModel, StopPIModel
 from ._base import CompiledController
 
 __all__ = ["AdaptiveInverseFeedforward"]
@@ -37,9 +37,10 @@ class AdaptiveInverseFeedforward(CompiledController):
 
     Parameters
     ----------
-    inverse_model : StopPIModel
-        The starting inverse (y -> u), e.g. ``identify_inverse(...).model``: its thresholds
-        stay, its weights ``a, b, c`` are the initial :math:`\\theta` (projected once).
+    inverse_model : StopPIModel or PIModel
+        The starting inverse (y -> u), e.g. ``identify_inverse(...).model`` (a play-form
+        model is converted to its stop form): its thresholds stay, its weights ``a, b, c``
+        are the initial :math:`\\theta` (projected once).
     forgetting_factor : float, default 0.9999
         :math:`\\lambda \\in (0, 1]`; memory about :math:`1/(1-\\lambda)` samples. Choose it
         long against the excitation period and short against the drift.
@@ -105,8 +106,10 @@ class AdaptiveInverseFeedforward(CompiledController):
                  min_swing: float | None = None, hold: int | None = None,
                  u_min: float | None = None, u_max: float | None = None,
                  output_band: tuple[float, float] | None = None) -> None:
+        if isinstance(inverse_model, PIModel):
+            inverse_model = inverse_model.to_stop()
         if not isinstance(inverse_model, StopPIModel):
-            raise TypeError(f"inverse_model of {_NAME} must be a StopPIModel (e.g. "
+            raise TypeError(f"inverse_model of {_NAME} must be a StopPIModel or PIModel (e.g. "
                             f"identify_inverse(...).model); got {type(inverse_model).__name__}")
         self.inverse_model = inverse_model
         self.thresholds = np.ascontiguousarray(inverse_model.thresholds, dtype=np.float64)
