@@ -32,14 +32,15 @@ At sample k with the measurement ``y = y(k-1)`` (the output of ``u(k-1)``):
 1. the stop bank of y and the excitation monitor advance with y;
 2. if a command was issued, o[8] < y < o[9] and y reversed with a swing >= o[4] within the last o[5]
    samples: ``eps = u(k-1) - phi(y)' theta``; unless ``|eps| < o[2]`` one RWLS update
-   (:func:`hystcomp._kernels.rwls.rwls_run`, with the trace cap), then the projection
-   ``b_i <- max(b_i, 0)``, ``a <- max(a, o[3])`` (Euclidean, P kept; THEORY.md section 13);
+   (:func:`hystcomp._kernels.rwls.rwls_run`, with the trace cap), then the projection onto
+   ``b_i >= 0``, ``a >= o[3]`` in the metric of P^-1 (:func:`_project`; P kept);
 3. ``u(k) = sat(phi(r)' theta)`` from the stop bank of r, stored in slot 0.
 """
 
 from __future__ import annotations
 
 import numba as nb
+import numpy as np
 
 from .operators import stop_value
 from .plants import saturate
@@ -110,6 +111,53 @@ def _regressor(x, x_prev, thresholds, e, phi):
 
 
 @nb.njit(cache=True)
+def _project(theta, n, eps_a, S, k, f):
+    """Keep ``a >= eps_a`` and ``b_i >= 0``: projection in the metric of P^-1, then a clamp.
+
+    Constraints ``theta_j >= low_j`` that are violated become equalities (active set grown
+    until no other one is violated): ``theta <- theta - P[:, I] P[I, I]^-1 (theta_I - low_I)``
+    with ``P = f (S - k k')``, the minimiser of ``(theta' - theta)' P^-1 (theta' - theta)`` on
+    the active set (THEORY.md section 13: the Euclidean projection ignores the correlations
+    of the estimate). The final clamp makes the bounds hold exactly against round-off.
+    """
+    m = n + 2
+    low = np.zeros(m)
+    low[0] = eps_a
+    active = np.zeros(m, dtype=np.bool_)
+    for it in range(n + 1):
+        grown = False
+        for j in range(n + 1):
+            if not active[j] and theta[j] < low[j]:
+                active[j] = True
+                grown = True
+        if not grown:
+            break
+        idx = np.nonzero(active)[0]
+        na = idx.size
+        P = np.empty((m, na))
+        for c in range(na):
+            j = idx[c]
+            for i in range(m):
+                a, b = (i, j) if i <= j else (j, i)
+                P[i, c] = f * (S[a, b] - k[a] * k[b])
+        A = np.empty((na, na))
+        d = np.empty(na)
+        for c in range(na):
+            d[c] = theta[idx[c]] - low[idx[c]]
+            for c2 in range(na):
+                A[c, c2] = P[idx[c], c2]
+        x = np.linalg.solve(A, d)
+        for i in range(m):
+            acc = 0.0
+            for c in range(na):
+                acc += P[i, c] * x[c]
+            theta[i] -= acc
+    theta[0] = max(theta[0], eps_a)
+    for i in range(1, n + 1):
+        theta[i] = max(theta[i], 0.0)
+
+
+@nb.njit(cache=True)
 def adaptive_inverse_step(r, y, params, state):
     """One sample of the adaptive stop-form inverse (module docstring)."""
     thresholds, o = params[1]
@@ -137,9 +185,8 @@ def adaptive_inverse_step(r, y, params, state):
                 state[12] = rwls_run(state[s:end].reshape((m, m)), state[kp:g], state[12],
                                      theta, phi.reshape((1, m)), state[13:14], state[14:15],
                                      o[0], o[1], state[g:s], state[REJECTED:CLIPS + 1])[0]
-                theta[0] = max(theta[0], o[3])
-                for i in range(1, n + 1):
-                    theta[i] = max(theta[i], 0.0)
+                _project(theta, n, o[3], state[s:end].reshape((m, m)), state[kp:g],
+                         state[12])
     # the command from the stop bank of the reference (phi is reused as scratch)
     _regressor(r, state[2], thresholds, state[er:ey], phi)
     state[2] = r
