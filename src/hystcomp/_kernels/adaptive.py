@@ -120,6 +120,11 @@ def _project(theta, n, eps_a, S, k, f):
     the active set (THEORY.md section 13: the Euclidean projection ignores the correlations
     of the estimate). The final clamp makes the bounds hold exactly against round-off.
     """
+    ok = theta[0] >= eps_a
+    for i in range(1, n + 1):
+        ok = ok and theta[i] >= 0.0
+    if ok:
+        return
     m = n + 2
     low = np.zeros(m)
     low[0] = eps_a

@@ -92,8 +92,8 @@ class AdaptiveInverseFeedforward(CompiledController):
     --------
     >>> from hystcomp.models import StopPIModel
     >>> ff = AdaptiveInverseFeedforward(StopPIModel(1.0, [0.0, 0.5], [0.0, 0.5]))
-    >>> round(ff.step(1.0, 0.0), 12)
-    1.5
+    >>> round(ff.step(1.0, 0.0), 12)  # 1.0 * 1 + 0.5 * E_0.5[x] with E = min(0.5, 1)
+    1.25
     """
 
     open_loop = False
