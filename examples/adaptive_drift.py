@@ -29,7 +29,7 @@ OPTIONS = dict(forgetting_factor=0.9999, u_min=0.0, u_max=0.7, output_band=(0.03
                initial_covariance=1e-2, dead_zone=2e-3)
 
 
-def compare(operators: int = 12, periods: int = PERIODS) -> dict:
+def compare(operators: int = 30, periods: int = PERIODS) -> dict:
     """Error rates over the last 5 periods: {scenario: {controller: percent}}."""
     ident = hc.MSMAActuator(seed=1)
     ts = ident.sample_time
@@ -53,7 +53,7 @@ def compare(operators: int = 12, periods: int = PERIODS) -> dict:
 
 
 def main() -> None:
-    ops = int(sys.argv[1]) if len(sys.argv) > 1 else 12
+    ops = int(sys.argv[1]) if len(sys.argv) > 1 else 30
     res = compare(ops)
     print(f"{ops} stop operators, {PERIODS} periods at {FREQUENCY:g} Hz, error rate over the "
           "last 5 periods (%)")
