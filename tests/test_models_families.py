@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hystcomp.contract import Kernel
-from hystcomp.errors import InversionError, ValidationError
+from hystcomp.errors import DataFileError, InversionError, ValidationError
 from hystcomp.models import (BisectionInverse, DeadZoneSuperposition, GeneralizedPIInverse,
                              GeneralizedPIModel, KPModel, ModifiedPIInverse, ModifiedPIModel,
                              PIModel, PreisachModel, hysteron_grid)
@@ -282,13 +282,14 @@ def test_batch_step_and_chunks_agree_bitwise_and_files_round_trip(model):
     assert again == model and np.array_equal(again(x), y)
 
 
-def test_from_dict_refuses_another_type_and_wrong_keys():
+def test_from_dict_refuses_another_models_fields_and_unknown_keys():
     d = _all_models()[0].to_dict()
-    with pytest.raises(ValidationError, match="model_type of KPModel.from_dict must be "
-                                              "'KPModel'; got 'ModifiedPIModel'"):
+    with pytest.raises(DataFileError, match="unknown field 'dead_zone_thresholds' of KPModel"):
         KPModel.from_dict(d)
-    with pytest.raises(ValidationError, match="wrong keys"):
+    with pytest.raises(DataFileError, match="unknown field 'bogus' of ModifiedPIModel"):
         ModifiedPIModel.from_dict({**d, "bogus": 1})
+    assert ModifiedPIModel.from_dict({**d, "model_type": "x", "provenance": {}}) == \
+        _all_models()[0]
 
 
 @pytest.mark.parametrize("kind", ["kp", "preisach"])

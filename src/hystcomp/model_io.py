@@ -30,12 +30,13 @@ from ._jsonfile import read_versioned_json, write_json_document
 from .errors import DataFileError, HystcompError
 
 __all__ = ["SCHEMA_VERSION", "save_model", "load_model", "read_provenance", "register_model",
-           "registered_models", "number_field", "number_list", "str_field"]
+           "registered_models", "number_field", "number_list", "str_field", "RESERVED_KEYS"]
 
 SCHEMA_VERSION = 1
 _FORMAT = "hystcomp-model"
 _REGISTRY: dict[str, type] = {}
-_RESERVED = ("format", "schema_version", "model_type", "provenance")
+#: The keys of a model file that are not model fields.
+RESERVED_KEYS = ("format", "schema_version", "model_type", "provenance")
 
 
 def register_model(name: str | None = None):
@@ -86,7 +87,7 @@ def save_model(model: Any, path: str | os.PathLike,
         raise TypeError(f"model of save_model must be of a registered model type "
                         f"({sorted(registered_models())}); got {type(model).__name__}")
     fields = model.to_dict()
-    clash = sorted(set(fields) & set(_RESERVED))
+    clash = sorted(set(fields) & set(RESERVED_KEYS))
     if clash:
         raise ValueError(f"to_dict() of {kind} must not use the reserved keys {clash}")
     doc = {"format": _FORMAT, "schema_version": SCHEMA_VERSION, "model_type": kind, **fields,

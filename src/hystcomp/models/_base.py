@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 import numpy as np
@@ -10,8 +11,8 @@ from .._kernels.plants import simulate_kernel
 from .._validation import (as_float, as_signal, as_state_vector, as_thresholds, as_vector,
                            check_same_length)
 from ..contract import Kernel
-from ..errors import ValidationError
-from ..model_io import number_field, number_list, str_field
+from ..errors import DataFileError
+from ..model_io import RESERVED_KEYS, number_field, number_list, str_field
 from ..operators import StreamingEvaluator
 
 
@@ -159,10 +160,14 @@ class KernelModel(StreamingEvaluator):
     input_unit: str = ""
     output_unit: str = ""
 
-    def kernel(self) -> Kernel:
-        """The compiled contract: ``step(x, params, state) -> y``, params, initial state."""
+    def kernel(self, state=None) -> Kernel:
+        """The compiled contract: ``step(x, params, state) -> y``, params, initial state.
+
+        ``state`` (this model's own state format, validated; its rest state by default) is the
+        kernel's initial state, e.g. ``inverse.kernel(model.inverse_state(s))``.
+        """
         k = self._kernel
-        return Kernel(k.step, k.params, k.initial_state.copy())
+        return Kernel(k.step, k.params, self._checked_state(state, True))
 
     def initial_state(self) -> np.ndarray:
         """The state at rest (a fresh copy)."""
@@ -195,27 +200,47 @@ class KernelModel(StreamingEvaluator):
         raise NotImplementedError
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-safe parameters: ``{"model_type": class name, constructor arguments...}``."""
+        """The model-file fields (:mod:`hystcomp.model_io`): the constructor arguments,
+        JSON-ready, and the units."""
         fields = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
                   for k, v in self._fields().items()}
-        return {"model_type": type(self).__name__, **fields, "input_unit": self.input_unit,
-                "output_unit": self.output_unit}
+        return {**fields, "input_unit": self.input_unit, "output_unit": self.output_unit}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]):
-        """Rebuild a model from :meth:`to_dict` output (the constructor validates the values)."""
-        if not isinstance(d, dict):
-            raise TypeError(f"d of {cls.__name__}.from_dict must be a dict; got "
-                            f"{type(d).__name__}")
-        if d.get("model_type") != cls.__name__:
-            raise ValidationError(f"model_type of {cls.__name__}.from_dict must be "
-                                  f"{cls.__name__!r}; got {d.get('model_type')!r}")
-        kwargs = {k: v for k, v in d.items() if k != "model_type"}
-        try:
-            return cls(**kwargs)
-        except TypeError as exc:
-            raise ValidationError(f"d of {cls.__name__}.from_dict has wrong keys ({exc})") \
-                from None
+    def from_dict(cls, doc: dict[str, Any]):
+        """The model of :meth:`to_dict`'s fields; the file keys of :mod:`hystcomp.model_io`
+        (``format``, ``schema_version``, ``model_type``, ``provenance``) are ignored.
+
+        Raises
+        ------
+        DataFileError
+            A missing or unknown field, or a field of the wrong kind (a unit must be a str, a
+            list a list of finite numbers, anything else a number or, where the constructor's
+            default is None, null). The constructor validates the values.
+        """
+        if not isinstance(doc, dict):
+            raise TypeError(f"doc of {cls.__name__}.from_dict must be a dict; got "
+                            f"{type(doc).__name__}")
+        params = dict(list(inspect.signature(cls.__init__).parameters.items())[1:])
+        fields = {k: v for k, v in doc.items() if k not in RESERVED_KEYS}
+        unknown = sorted(set(fields) - set(params))
+        if unknown:
+            raise DataFileError(f"unknown field {unknown[0]!r} of {cls.__name__}; expected "
+                                f"fields {sorted(params)}")
+        kwargs = {}
+        for name, p in params.items():
+            if name not in fields:
+                if p.default is inspect.Parameter.empty:
+                    raise DataFileError(f"missing field {name!r} of {cls.__name__}")
+            elif fields[name] is None and p.default is None:
+                kwargs[name] = None
+            elif name.endswith("_unit"):
+                kwargs[name] = str_field(fields, name)
+            elif isinstance(fields[name], list):
+                kwargs[name] = number_list(fields, name)
+            else:
+                kwargs[name] = number_field(fields, name)
+        return cls(**kwargs)
 
     def __eq__(self, other) -> bool:
         return type(self) is type(other) and self.to_dict() == other.to_dict()

@@ -9,7 +9,8 @@ import numpy as np
 from .._kernels import models as _k
 from .._validation import as_float
 from ..contract import Kernel
-from ..errors import ValidationError
+from ..errors import DataFileError, ValidationError
+from ..model_io import number_field, register_model, str_field
 from ._base import KernelModel
 
 __all__ = ["BisectionInverse", "check_input_range"]
@@ -37,6 +38,7 @@ def _forward_types() -> dict[str, type]:
     return {c.__name__: c for c in (GeneralizedPIModel, KPModel, PreisachModel)}
 
 
+@register_model()
 class BisectionInverse(KernelModel):
     """Inverse of a forward model whose one-step map is nondecreasing, by bisection.
 
@@ -89,25 +91,34 @@ class BisectionInverse(KernelModel):
         return np.concatenate((np.asarray(state, dtype=np.float64), [u]))
 
     def _fields(self) -> dict[str, Any]:
-        return {"forward": self.forward.to_dict(), "tolerance": self.tolerance}
-
-    def to_dict(self) -> dict[str, Any]:
-        """``{"model_type": "BisectionInverse", "forward": forward.to_dict(), "tolerance"}``."""
-        return {"model_type": "BisectionInverse", **self._fields()}
+        fwd = self.forward
+        return {"forward": {"model_type": fwd.model_type, **fwd.to_dict()},
+                "tolerance": self.tolerance}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "BisectionInverse":
-        """Rebuild from :meth:`to_dict` output."""
-        if not isinstance(d, dict) or d.get("model_type") != "BisectionInverse":
-            raise ValidationError("d of BisectionInverse.from_dict must be a dict with "
-                                  f"model_type 'BisectionInverse'; got {d!r:.80}")
-        fwd = d.get("forward")
-        kind = fwd.get("model_type") if isinstance(fwd, dict) else None
+    def from_dict(cls, doc: dict[str, Any]) -> "BisectionInverse":
+        """The inverse of :meth:`to_dict`'s fields: ``forward`` (the forward model's fields
+        with its ``model_type``) and ``tolerance``; the file keys are ignored.
+
+        Raises
+        ------
+        DataFileError
+            A missing or malformed field, or a forward model of another type.
+        """
+        fwd = doc.get("forward") if isinstance(doc, dict) else None
+        if not isinstance(fwd, dict):
+            raise DataFileError("field 'forward' of BisectionInverse must be an object with "
+                                f"the forward model's fields; got {type(fwd).__name__}")
+        kind = str_field(fwd, "model_type")
         types = _forward_types()
         if kind not in types:
-            raise ValidationError(f"forward.model_type of BisectionInverse.from_dict must be one "
-                                  f"of {sorted(types)}; got {kind!r}")
-        return cls(types[kind].from_dict(fwd), tolerance=d.get("tolerance"))
+            raise DataFileError(f"field 'forward.model_type' of BisectionInverse must be one "
+                                f"of {sorted(types)}; got {kind!r}")
+        try:
+            forward = types[kind].from_dict(fwd)
+        except DataFileError as exc:
+            raise DataFileError(f"forward: {exc}") from None
+        return cls(forward, tolerance=number_field(doc, "tolerance"))
 
     def inverse(self) -> KernelModel:
         """The forward model."""

@@ -23,6 +23,7 @@ from .._kernels import models as _k
 from .._validation import as_float, as_vector, check_nonnegative
 from ..contract import Kernel
 from ..errors import ValidationError
+from ..model_io import register_model
 from ._base import KernelModel, check_unit, frozen
 from .bisection import BisectionInverse, check_input_range
 from .pi import PIModel
@@ -44,6 +45,7 @@ def tanh_envelope(x, envelope) -> np.ndarray:
     return a0 * np.tanh(a1 * np.asarray(x, dtype=np.float64) + a2) + a3
 
 
+@register_model()
 class GeneralizedPIModel(KernelModel):
     """Generalized Prandtl-Ishlinskii model with tanh envelopes (see the module docstring).
 
@@ -166,6 +168,7 @@ class GeneralizedPIModel(KernelModel):
                 f"equal_envelopes={self.equal_envelopes})")
 
 
+@register_model()
 class GeneralizedPIInverse(KernelModel):
     """Exact inverse :math:`x = \\gamma^{-1}(\\mathrm{PI}^{-1}[y])` of an equal-envelope model.
 

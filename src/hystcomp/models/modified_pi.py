@@ -21,6 +21,7 @@ from .._kernels import models as _k
 from .._validation import as_float, as_vector, check_same_length
 from ..contract import Kernel
 from ..errors import InversionError, ValidationError
+from ..model_io import register_model
 from ._base import KernelModel, check_unit, frozen
 from .pi import PIModel
 
@@ -159,6 +160,7 @@ class _PlayDeadZone(KernelModel):
                 f"n_dead_zones={self.dead_zones.thresholds.size})")
 
 
+@register_model()
 class ModifiedPIModel(_PlayDeadZone):
     """Modified Prandtl-Ishlinskii model :math:`y = S[\\Gamma[x]] + c` (Kuhnen 2003).
 
@@ -217,6 +219,7 @@ class ModifiedPIModel(_PlayDeadZone):
         return self.play.inverse_state(self._checked_state(state, True))
 
 
+@register_model()
 class ModifiedPIInverse(_PlayDeadZone):
     """The inverse form :math:`x = \\Gamma'[S'(y - c)]` of a :class:`ModifiedPIModel`.
 

@@ -20,6 +20,7 @@ from .._validation import as_float, as_hysterons, as_int, as_vector
 from ..contract import Kernel
 from ..errors import ValidationError
 from ..operators import PlayOperatorBank
+from ..model_io import register_model
 from ._base import KernelModel, check_unit, frozen
 from .bisection import BisectionInverse, check_input_range
 
@@ -88,6 +89,7 @@ class _HysteronModel(KernelModel):
                 f"input_range={self.input_range})")
 
 
+@register_model()
 class PreisachModel(_HysteronModel):
     """Discrete Preisach model: a weighted sum of relays plus a linear term.
 
@@ -136,6 +138,7 @@ class PreisachModel(_HysteronModel):
         return out
 
 
+@register_model()
 class KPModel(_HysteronModel):
     """Krasnosel'skii-Pokrovskii model: a weighted sum of ramp hysterons plus a linear term.
 
