@@ -3,10 +3,12 @@
 Both commands read a model file through :func:`load_loop`, so they accept and refuse the same
 files: the model's role (forward ``u -> y`` or inverse ``y -> u``) comes from the file's
 provenance (``"role"``, written by ``identify``, ``reproduce`` and ``tune``) or, without it,
-from its type (a ``StopPIModel`` is an identified inverse, a ``PIModel`` a forward model); its
+from its type (a ``StopPIModel`` or the inverse form of a family is an inverse, any other model
+a forward model); its
 units must match the plant in that role. A forward model is compensated exactly:
-:meth:`InverseFeedforward.from_model` starts the analytical inverse from the inverse state
-that matches the plant at rest. An identified inverse is used as it is.
+:meth:`InverseFeedforward.from_model` starts the model's exact inverse (analytical, or by
+bisection for KP, Preisach and generalized PI with two envelopes) from the inverse state that
+matches the plant at rest. An identified inverse is used as it is.
 
 The default reference (:func:`default_reference`) is a one-sided sine that starts at the
 plant's rest output (so the loop starts without error, as in ``hystcomp reproduce``) and rises
@@ -38,12 +40,11 @@ def _msma(sample_time: float, seed: int | None, model, noisy: bool):
 
 
 def _pi(sample_time: float, seed: int | None, model, noisy: bool):
-    from ..models import PIModel
     from ..plants import PIPlant
 
-    if not isinstance(model, PIModel):
-        raise ConfigError(f"--plant pi needs a forward PIModel file (hystcomp identify --model "
-                          f"pi); got a {type(model).__name__}")
+    if _is_inverse(model):
+        raise ConfigError(f"--plant pi needs a forward model file (hystcomp identify --model "
+                          f"pi, mpi, gpi, kp or preisach); got a {type(model).__name__}")
     return PIPlant(model, seed=seed)
 
 
@@ -60,7 +61,7 @@ class PlantEntry:
 #: The ``--plant`` choices of the control commands, one entry per plant.
 PLANTS: dict[str, PlantEntry] = {
     "msma": PlantEntry(_msma, False, "the default MSMA actuator, B [T] -> displacement [mm]"),
-    "pi": PlantEntry(_pi, True, "the forward PI model of --model itself (noise-free)"),
+    "pi": PlantEntry(_pi, True, "the forward model of --model itself (noise-free)"),
 }
 
 
@@ -97,13 +98,19 @@ class Loop:
                               f"maps {wanted[0]} to {wanted[1]}")
 
 
-def _role(model, provenance: dict) -> str:
-    from ..models import StopPIModel
+def _is_inverse(model) -> bool:
+    """Whether ``model`` is of an inverse type (desired output -> input)."""
+    from ..models import BisectionInverse, GeneralizedPIInverse, ModifiedPIInverse, StopPIModel
 
+    return isinstance(model, (StopPIModel, ModifiedPIInverse, GeneralizedPIInverse,
+                              BisectionInverse))
+
+
+def _role(model, provenance: dict) -> str:
     role = provenance.get("role")
     if role in ("forward", "inverse"):
         return role
-    return "inverse" if isinstance(model, StopPIModel) else "forward"
+    return "inverse" if _is_inverse(model) else "forward"
 
 
 def _output_range(provenance: dict) -> tuple[float, float] | None:

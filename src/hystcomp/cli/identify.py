@@ -30,13 +30,50 @@ def _fit_inverse_pi(data, n_operators: int, band: float | None, **options):
                             **({} if band is None else {"band": band}), **options)
 
 
+def _fit_selected(name: str, size: str | None):
+    """The fit of ``select_model``'s candidate ``name`` (``--operators`` sets ``size``)."""
+
+    def fit(data, n_operators: int, band: float | None, *, start: int, stop: int, **_):
+        from ..identification.selection import CANDIDATES
+
+        return CANDIDATES[name](data.u, data.y, start=start, stop=stop,
+                                input_unit=data.input_unit, output_unit=data.output_unit,
+                                **{size: n_operators})
+
+    return fit
+
+
+@dataclass(frozen=True)
+class AutoResult:
+    """The selected model as ``identify`` reports it: the fields of a ``FitResult`` and the
+    selection table (``report``)."""
+
+    model: object
+    metrics: dict
+    settings: dict
+    report: str
+
+
+def _fit_auto(data, n_operators: int, band: float | None, *, start: int, stop: int, **_):
+    from ..identification import select_model
+
+    sel = select_model(data.u, data.y, train_fraction=stop / len(data),
+                       input_unit=data.input_unit, output_unit=data.output_unit)
+    best = sel.fits[sel.best]
+    return AutoResult(best.model, best.metrics,
+                      {**best.settings, "selected": sel.best, "selection": sel.table,
+                       **sel.settings}, sel.format_table(data.output_unit or "(no unit)"))
+
+
 @dataclass(frozen=True)
 class Family:
     """A ``--model`` choice: ``fit(data, n_operators, band, **options) -> FitResult``.
 
     ``role`` is ``"forward"`` (u -> y) or ``"inverse"`` (y -> u); ``compensator`` families
     (whose model, or its exact inverse, drives a plant) are fitted monotone by default;
-    ``weighted`` families take ``--band``.
+    ``weighted`` families take ``--band``; ``least_squares`` families take ``--method``,
+    ``--solver``, ``--forgetting-factor`` and ``--monotone`` (the others are always fitted
+    invertible); ``size`` names what ``--operators`` counts.
     """
 
     fit: Callable[..., object]
@@ -46,16 +83,38 @@ class Family:
     compensator: bool
     weighted: bool
     help: str
+    least_squares: bool = True
+    size: str = "operators"
 
 
 #: The model families of ``--model``, one entry each.
 FAMILIES: dict[str, Family] = {
     "pi": Family(_fit_pi, "forward", 20, 20, True, False,
                  "forward PI model, play form (u -> y), compensated by its exact inverse"),
+    "mpi": Family(_fit_selected("mpi", "n_plays"), "forward", 16, 8, True, False,
+                  "modified PI (plays and dead zones: asymmetric, saturated loops), exact "
+                  "inverse", least_squares=False, size="plays"),
+    "gpi": Family(_fit_selected("gpi", "n_operators"), "forward", 10, 6, True, False,
+                  "generalized PI (plays of a tanh envelope), exact inverse",
+                  least_squares=False),
+    "kp": Family(_fit_selected("kp", "n_levels"), "forward", 20, 10, True, False,
+                 "KP model (ramp hysterons on a grid of n levels), inverse by bisection",
+                 least_squares=False, size="levels"),
+    "preisach": Family(_fit_selected("preisach", "n_levels"), "forward", 20, 10, True, False,
+                       "discrete Preisach model (relays on a grid of n levels), inverse by "
+                       "bisection", least_squares=False, size="levels"),
     "inverse-pi": Family(_fit_inverse_pi, "inverse", 2000, 200, True, True,
                          "the paper's direct inverse, stop form (y -> u), weighted like "
                          "hystcomp.experiments.identify_inverse"),
+    "auto": Family(_fit_auto, "forward", 0, 0, True, False,
+                   "fit pi, mpi, gpi, kp and preisach at their defaults on the leading "
+                   "--train-fraction (default 0.7 here) and keep the best free-run "
+                   "validation NRMSE (hystcomp.identification.select_model)",
+                   least_squares=False, size="(per family)"),
 }
+
+#: Training fraction of ``--model auto`` when ``--train-fraction`` is not given.
+AUTO_TRAIN_FRACTION = 0.7
 
 
 def _window(ds, start, stop, train_fraction) -> tuple[int, int]:
@@ -85,10 +144,10 @@ def _metric_line(name: str, m: dict, unit: str) -> str:
               show_default=True,
               help="; ".join(f"{k}: {f.help}" for k, f in FAMILIES.items()) + ".")
 @click.option("--operators", default=None, type=click.IntRange(1, 100_000),
-              help="Number of operators [default: " + ", ".join(
-                  f"{f.operators} for {k}" for k, f in FAMILIES.items())
+              help="Number of operators, plays or grid levels [default: " + ", ".join(
+                  f"{f.operators} for {k}" for k, f in FAMILIES.items() if f.operators)
               + f"; with {QUICK_ENV}=1: " + ", ".join(
-                  f"{f.quick_operators}" for f in FAMILIES.values()) + "].")
+                  f"{f.quick_operators}" for f in FAMILIES.values() if f.operators) + "].")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="Model JSON to write; a PNG of the fit is written beside it.")
 @click.option("--columns", default=None, help="t,u,y columns as 'T,U,Y' (indices or names).")
@@ -143,6 +202,21 @@ def identify(data, kind, operators, output, columns, t_col, u_col, y_col, header
         raise click.BadParameter("the output path is empty", param_hint="-o")
     png = Path(output).with_suffix(".png")
     written = outputs([(output, "-o"), (png, "-o (the plot beside the model)")], [data])
+    ctx = click.get_current_context()
+    if not family.least_squares:
+        given = [f"--{n.replace('_', '-')}" for n in ("method", "solver", "forgetting_factor",
+                                                      "monotone")
+                 if ctx.get_parameter_source(n).name != "DEFAULT"]
+        if given:
+            raise click.BadParameter(f"applies to the least-squares families (pi, inverse-pi) "
+                                     f"only, not {kind!r}", param_hint=given[0])
+    if kind == "auto":
+        if start is not None or stop is not None or operators is not None:
+            raise click.UsageError("--model auto selects on the whole record (split by "
+                                   "--train-fraction) at each family's default size: give no "
+                                   "--start, --stop or --operators")
+        if ctx.get_parameter_source("train_fraction").name == "DEFAULT":
+            train_fraction = AUTO_TRAIN_FRACTION
     if monotone and method != "batch":
         raise click.BadParameter("needs --method batch (bounded least squares has no "
                                  "recursive form)", param_hint="--monotone")
@@ -158,7 +232,6 @@ def identify(data, kind, operators, output, columns, t_col, u_col, y_col, header
     units = dict(input_unit=input_unit, output_unit=output_unit)
     if str(data).lower().endswith(".npz"):
         # an NPZ file names its arrays: the default columns are the arrays t, u and y
-        ctx = click.get_current_context()
         names = {k: k if ctx.get_parameter_source(f"{k}_col").name == "DEFAULT"
                  and columns is None else str(v) for k, v in cols.items()}
         ds = load_npz(data, **names, **units)
@@ -170,12 +243,15 @@ def identify(data, kind, operators, output, columns, t_col, u_col, y_col, header
     if monotone is None:
         monotone = family.compensator and method == "batch"
     n_total = len(ds)
-    click.echo(f"{ds.source}: {n_total} samples; fitting {kind} with {n_ops} operators on "
+    size = f"{n_ops} {family.size}" if family.operators else "each family's default size"
+    click.echo(f"{ds.source}: {n_total} samples; fitting {kind} with {size} on "
                f"t in [{ds.t[k0]:.6g}, {ds.t[k1 - 1]:.6g}] {ds.time_unit} (samples [{k0}, "
                f"{k1})){', monotone' if monotone else ''}")
-    with working(f"fitting {kind} ({n_ops} operators, {k1 - k0} samples)"):
+    with working(f"fitting {kind} ({size}, {k1 - k0} samples)"):
         res = family.fit(ds, n_ops, band, start=k0, stop=k1, monotone=monotone, method=method,
                          solver=solver, forgetting_factor=forgetting_factor)
+    if isinstance(res, AutoResult):
+        click.echo(res.report)
     forward = family.role == "forward"
     x, target = (ds.u, ds.y) if forward else (ds.y, ds.u)
     x_unit, unit = ((ds.input_unit, ds.output_unit) if forward
@@ -197,7 +273,7 @@ def identify(data, kind, operators, output, columns, t_col, u_col, y_col, header
     fig = plot_fit(ds.t, x, target, pred, split=k1 if k1 < n_total else None,
                    time_unit=ds.time_unit, x_label=f"{names[0]} [{x_unit or 'no unit'}]",
                    target_label=f"{names[1]} [{unit or 'no unit'}]",
-                   title=f"{kind} fit, {n_ops} operators: {Path(ds.source).name}")
+                   title=f"{kind} fit, {size}: {Path(ds.source).name}")
     with written:
         save_model(res.model, written.stage(output), provenance)
         fig.savefig(written.stage(png), format="png", dpi=110)
