@@ -114,3 +114,18 @@ def test_family_files_drive_simulate_and_tune(record_csv, tmp_path, capsys):
                  "--duration", "0.05", "--out", str(tmp_path / "tune")]) == 2
     # the MSMA plant maps T to mm: a V -> um model is refused with the units named
     assert "must map T to mm" in error_line(capsys)
+
+
+def test_tune_and_simulate_the_msma_with_a_kp_model_file(tmp_path, capsys):
+    assert main(["excite", "--plant", "msma", "--periods", "2",
+                 "--out", str(tmp_path / "msma.csv")]) == 0
+    kp = tmp_path / "kp.json"
+    assert main(["identify", str(tmp_path / "msma.csv"), "--model", "kp", "--operators", "8",
+                 "-o", str(kp)]) == 0
+    assert main(["tune", "--model", str(kp), "--particles", "4", "--iterations", "1",
+                 "--duration", "0.1", "--out", str(tmp_path / "tuned")]) == 0
+    capsys.readouterr()
+    assert main(["simulate", "--model", str(kp), "--gains", str(tmp_path / "tuned/gains.json"),
+                 "--duration", "0.1", "--out", str(tmp_path / "hybrid")]) == 0
+    rate = float(re.search(r"error_rate_percent\s+(\S+) %", capsys.readouterr().out).group(1))
+    assert 0.0 < rate < 10.0
