@@ -75,11 +75,13 @@ class InverseFeedforward(CompiledController):
 
     @classmethod
     def from_model(cls, forward_model, state=None) -> "InverseFeedforward":
-        """The feedforward of a forward model: its analytical inverse, started consistently.
+        """The feedforward of a forward model: its exact inverse, started consistently.
 
-        The inverse starts from ``forward_model.inverse_state(state)``, so a plant at rest in
-        ``state`` (zero by default) of ``forward_model`` is compensated exactly, also when the
-        model has an offset.
+        The inverse (``forward_model.inverse()``: analytical for the PI, modified PI and
+        one-envelope generalized PI models, bisection for KP, Preisach and two-envelope
+        generalized PI) starts from ``forward_model.inverse_state(state)``, so a plant at rest
+        in ``state`` (the model's rest state by default) of ``forward_model`` is compensated
+        exactly, also when the model has an offset.
 
         Raises
         ------
