@@ -7,25 +7,11 @@ import warnings
 import numpy as np
 
 from .._kernels import control as _kc
-from .._validation import as_signal, as_state_vector
+from .._validation import as_signal
 from ..contract import Kernel, precompute
-from ..models._base import KernelModel
 from ._base import CompiledController
 
 __all__ = ["InverseFeedforward"]
-
-
-def _model_kernel(model, state) -> Kernel:
-    """``model``'s kernel started in ``state`` (None: its own initial state). Operator
-    superpositions take the state in their own format (``kernel(state)``); a
-    :class:`~hystcomp.models.KernelModel` (the family inverses) takes its flat state."""
-    if state is None:
-        return model.kernel()
-    if isinstance(model, KernelModel):
-        mk = model.kernel()
-        return Kernel(mk.step, mk.params, as_state_vector(
-            state, mk.initial_state.size, "initial_state", "InverseFeedforward"))
-    return model.kernel(state)
 
 
 class InverseFeedforward(CompiledController):
@@ -82,7 +68,7 @@ class InverseFeedforward(CompiledController):
                           "plant model and can move against the desired output",
                           RuntimeWarning, stacklevel=2)
         self.inverse_model = inverse_model
-        self._model_kernel = _model_kernel(inverse_model, initial_state)
+        self._model_kernel = inverse_model.kernel(initial_state)
         #: The inverse model's initial state in the model's own format (None: its zero state).
         self.initial_state = initial_state
         self._start_streaming()
