@@ -65,9 +65,9 @@ class Kernel:
     step : numba dispatcher
         The step function (signature by role, see the module docstring).
     params : tuple
-        Numba-compatible values (arrays, floats, nested tuples). Step functions may be nested
-        too (``HammersteinPlant`` does), but numba then types the tuple in Python on every call
-        from Python (~100 µs), so streaming kernels close over their parts instead.
+        Numba-compatible values (arrays, floats, nested tuples). No step functions: numba
+        would type such a tuple in Python on every call from Python (~100 µs), so composed
+        kernels (``HammersteinPlant``, the hybrid controller) close over their parts instead.
     initial_state : ndarray, shape (n_state,)
         Flat float64 state at the start; never modified by the step (callers copy it).
     """

@@ -52,7 +52,8 @@ from .contract import loop_kernel
 from .errors import ShapeError, ValidationError
 from .metrics import tracking_metrics
 
-__all__ = ["SimulationResult", "BatchSimulationResult", "simulate", "simulate_batch"]
+__all__ = ["SimulationResult", "BatchSimulationResult", "simulate", "simulate_batch",
+           "prepared_batch"]
 
 _ENGINES = ("auto", "compiled", "python")
 _METRIC_NAMES = ("error_rate_percent", "mse", "rmse", "mae", "max_abs_error", "nrmse_percent")
@@ -395,44 +396,89 @@ def simulate_batch(plant, controller, reference, params, disturbance=None, *,
     """
     owner = "simulate_batch"
     tunable = tuple(getattr(controller, "tunable", ()))
+    if tunable:
+        # the rows are checked before the (longer) preparation
+        _rows(params, tunable, owner)
+    return prepared_batch(plant, controller, reference, disturbance, sample_time=sample_time,
+                          initial_measurement=initial_measurement, start=start,
+                          divergence_bound=divergence_bound)(params, return_signals)
+
+
+def _rows(params, tunable: tuple, owner: str) -> np.ndarray:
+    """The checked parameter rows, shape (m, len(tunable))."""
+    return as_matrix(params, "params", owner, columns=len(tunable), allow_row=True,
+                     shape_rule=f"(m, {len(tunable)}) with m >= 1 (rows over {tunable})")
+
+
+class _CompiledBatch:
+    """The compiled path of :func:`simulate_batch`, prepared once for a plant, a controller
+    template and a checked loop: the plant kernel and the controller's :func:`loop_kernel`
+    (its open-loop parts precomputed over the reference) are built here, so repeated
+    :meth:`run` calls (a tuner's evaluations) pay only for the loops themselves.
+    """
+
+    def __init__(self, plant, controller, lp: _Loop) -> None:
+        self.pk = plant.kernel()
+        self.ck = loop_kernel(controller, lp.r)
+        self.lp = lp
+
+    def run(self, theta: np.ndarray, noise: np.ndarray, keep: bool):
+        """``(mse, n_done, u, y)`` of the rows of ``theta`` (u, y None without ``keep``)."""
+        pk, ck, lp = self.pk, self.ck, self.lp
+        m, n = theta.shape[0], lp.r.size
+        plant_states = np.repeat(pk.initial_state[None, :], m, axis=0)
+        ctrl_states = np.repeat(ck.initial_state[None, :], m, axis=0)
+        mse = np.empty(m)
+        n_done = np.empty(m, dtype=np.int64)
+        u = np.full((m, n), np.nan) if keep else None
+        y = np.full((m, n), np.nan) if keep else None
+
+        def chunk(a: int, b: int) -> None:
+            uu, yy = (u[a:b], y[a:b]) if keep else (np.empty((1, n)), np.empty((1, n)))
+            _kc.batch_run(pk.step, pk.params, plant_states[a:b], ck.step, ck.params[1],
+                          theta[a:b], ctrl_states[a:b], lp.r, lp.d_in, lp.d_out, noise, lp.y0,
+                          lp.bound, lp.start, mse[a:b], n_done[a:b], uu, yy, keep)
+
+        _in_threads(m, chunk)
+        return mse, n_done, u, y
+
+
+def prepared_batch(plant, controller, reference, disturbance=None, *,
+                   sample_time: float | None = None, initial_measurement: float | None = None,
+                   start: int = 0, divergence_bound: float | None = None):
+    """:func:`simulate_batch` with everything but the parameter rows fixed and checked once.
+
+    Returns ``run(params, return_signals=False) -> BatchSimulationResult``, equal to
+    ``simulate_batch(plant, controller, reference, params, disturbance, ...)`` with the same
+    arguments (bitwise, from the same noise-generator state). For a compiled plant and
+    controller the kernels are built once here (the controller's open-loop parts precomputed
+    over the reference), and each run draws the measurement noise from ``plant.rng`` as
+    ``simulate_batch`` does; only the rows are checked per run. A tuner's objective calls it
+    once per evaluation.
+    """
+    owner = "simulate_batch"
+    tunable = tuple(getattr(controller, "tunable", ()))
     if not tunable:
         raise TypeError(f"controller of {owner} must have tunable parameters "
                         f"(controller.tunable); {type(controller).__name__} has none")
-    theta = as_matrix(params, "params", owner, columns=len(tunable), allow_row=True,
-                      shape_rule=f"(m, {len(tunable)}) with m >= 1 (rows over {tunable})")
     lp = _common(plant, controller, reference, sample_time, disturbance, initial_measurement,
                  divergence_bound, start, owner)
-    m, n = theta.shape[0], lp.r.size
-    if _engine("auto", plant, controller, owner):
-        mse, n_done, u, y = _batch_compiled(plant, controller, lp, theta, return_signals)
-    else:
-        mse, n_done, u, y = _batch_python(plant, controller, lp, theta, return_signals,
-                                          disturbance)
-    return BatchSimulationResult(params=theta, tunable=tunable, mse=mse, diverged=n_done < n,
-                                 n_completed=n_done, u=u, y=y)
+    compiled = _engine("auto", plant, controller, owner)
+    batch = _CompiledBatch(plant, controller, lp) if compiled else None
+    n = lp.r.size
 
+    def run(params, return_signals: bool = False) -> BatchSimulationResult:
+        theta = _rows(params, tunable, owner)
+        if batch is not None:
+            plant.reset()
+            mse, n_done, u, y = batch.run(theta, _noise(plant, n), return_signals)
+        else:
+            mse, n_done, u, y = _batch_python(plant, controller, lp, theta, return_signals,
+                                              disturbance)
+        return BatchSimulationResult(params=theta, tunable=tunable, mse=mse,
+                                     diverged=n_done < n, n_completed=n_done, u=u, y=y)
 
-def _batch_compiled(plant, controller, lp: _Loop, theta: np.ndarray, keep: bool):
-    m, n = theta.shape[0], lp.r.size
-    plant.reset()
-    pk = plant.kernel()
-    ck = loop_kernel(controller, lp.r)
-    plant_states = np.repeat(pk.initial_state[None, :], m, axis=0)
-    ctrl_states = np.repeat(ck.initial_state[None, :], m, axis=0)
-    noise = _noise(plant, n)
-    mse = np.empty(m)
-    n_done = np.empty(m, dtype=np.int64)
-    u = np.full((m, n), np.nan) if keep else None
-    y = np.full((m, n), np.nan) if keep else None
-
-    def chunk(a: int, b: int) -> None:
-        uu, yy = (u[a:b], y[a:b]) if keep else (np.empty((1, n)), np.empty((1, n)))
-        _kc.batch_run(pk.step, pk.params, plant_states[a:b], ck.step, ck.params[1], theta[a:b],
-                      ctrl_states[a:b], lp.r, lp.d_in, lp.d_out, noise, lp.y0, lp.bound,
-                      lp.start, mse[a:b], n_done[a:b], uu, yy, keep)
-
-    _in_threads(m, chunk)
-    return mse, n_done, u, y
+    return run
 
 
 def _batch_python(plant, controller, lp: _Loop, theta: np.ndarray, keep: bool, disturbance):
@@ -456,13 +502,22 @@ def _batch_python(plant, controller, lp: _Loop, theta: np.ndarray, keep: bool, d
     return mse, n_done, u, y
 
 
+_POOL: list[ThreadPoolExecutor] = []
+
+
 def _in_threads(m: int, run_chunk) -> None:
-    """``run_chunk(a, b)`` over contiguous chunks of ``range(m)``, one thread per chunk."""
+    """``run_chunk(a, b)`` over contiguous chunks of ``range(m)``, one chunk per core.
+
+    The worker threads are started once per process (a module-level pool) and reused: starting
+    threads on every call costs more than a short batch.
+    """
     n_chunks = max(1, min(m, os.cpu_count() or 1))
     edges = np.linspace(0, m, n_chunks + 1).round().astype(int)
     if n_chunks == 1:
         run_chunk(0, m)
         return
-    with ThreadPoolExecutor(n_chunks) as pool:
-        for f in [pool.submit(run_chunk, int(a), int(b)) for a, b in zip(edges, edges[1:])]:
-            f.result()
+    if not _POOL:
+        _POOL.append(ThreadPoolExecutor(os.cpu_count() or 1, thread_name_prefix="hystcomp"))
+    futures = [_POOL[0].submit(run_chunk, int(a), int(b)) for a, b in zip(edges, edges[1:])]
+    for f in futures:
+        f.result()

@@ -2,25 +2,18 @@
 
 Every ``*_step(u, params, state) -> y`` saturates ``u`` to the input range carried in
 ``params``, updates ``state`` (flat float64) in place and returns the noise-free output.
-No fastmath here: the same kernel is called from the batch driver, from single steps and from
-other compiled loops, and all of them must agree bitwise.
+The hysteron sums are compiled once, with reassociation (vectorised), and called by every
+caller, so the batch driver, single steps and other compiled loops all agree bitwise.
 """
 
 from __future__ import annotations
 
 import functools
-import warnings
 
 import numba as nb
 import numpy as np
-from numba.core.errors import NumbaExperimentalFeatureWarning
 
-
-# ``chain_step`` receives the inner plant's step function inside its ``params`` tuple (numba's
-# first-class function support); numba flags that as experimental at compile time. The feature
-# is exercised by the test-suite (composed kernel == hand-composed reference, bitwise).
-warnings.filterwarnings("ignore", message="First-class function type feature is experimental",
-                        category=NumbaExperimentalFeatureWarning)
+from .operators import FASTMATH
 
 
 # Functions that take a step *function* as an argument are not cached: numba cannot look such
@@ -40,6 +33,28 @@ def saturate(u, low, high):
 
 
 # -- hysteresis kernels ----------------------------------------------------------------------
+# The hysteron loops are separate compiled functions with reassociation (as the operator sums of
+# :mod:`hystcomp._kernels.operators`): LLVM vectorises them, and since every caller (single step,
+# batch driver, closed loop) runs this same compiled loop, all of them agree bitwise.
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def _kp_hysteron(us, alpha_s, beta_s, x_prev):
+    """One ramp hysteron on the scaled input us = u/a."""
+    lo = min(1.0, max(0.0, us - alpha_s))
+    hi = min(1.0, max(0.0, us - beta_s))
+    return max(lo, min(hi, x_prev))
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def kp_sum(us, alpha_s, beta_s, w, state):
+    """sum_i w_i xi_i(k) of ramp hysterons on the scaled input ``us``; updates ``state``."""
+    acc = 0.0
+    for i in range(w.size):
+        x = _kp_hysteron(us, alpha_s[i], beta_s[i], state[i])
+        state[i] = x
+        acc += w[i] * x
+    return acc
+
+
 @nb.njit(cache=True)
 def kp_step(u, params, state):
     """Krasnosel'skii-Pokrovskii superposition of ramp hysterons.
@@ -51,38 +66,23 @@ def kp_step(u, params, state):
     """
     alpha_s, beta_s, w, inv_a, linear, offset, low, high = params
     u = saturate(u, low, high)
-    us = u * inv_a
-    # Four partial sums in a fixed order: breaks the add-latency chain without fastmath, and
-    # stays deterministic (every caller runs this same code).
-    a0 = a1 = a2 = a3 = 0.0
-    n = w.size
-    n4 = n - n % 4
-    for i in range(0, n4, 4):
-        x0 = _kp_hysteron(us, alpha_s[i], beta_s[i], state[i])
-        x1 = _kp_hysteron(us, alpha_s[i + 1], beta_s[i + 1], state[i + 1])
-        x2 = _kp_hysteron(us, alpha_s[i + 2], beta_s[i + 2], state[i + 2])
-        x3 = _kp_hysteron(us, alpha_s[i + 3], beta_s[i + 3], state[i + 3])
-        state[i] = x0
-        state[i + 1] = x1
-        state[i + 2] = x2
-        state[i + 3] = x3
-        a0 += w[i] * x0
-        a1 += w[i + 1] * x1
-        a2 += w[i + 2] * x2
-        a3 += w[i + 3] * x3
-    for i in range(n4, n):
-        x = _kp_hysteron(us, alpha_s[i], beta_s[i], state[i])
+    return linear * u + kp_sum(u * inv_a, alpha_s, beta_s, w, state) + offset
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def relay_sum(u, alpha, beta, w, state):
+    """sum_i w_i gamma_i(k) of relays: 1 when u >= alpha_i, else 0 when u <= beta_i, else held.
+
+    Written as two selects (branch-free, so it vectorises); the up test comes last, so it wins
+    when alpha_i = beta_i = u, as in the definition.
+    """
+    acc = 0.0
+    for i in range(w.size):
+        x = 0.0 if u <= beta[i] else state[i]
+        x = 1.0 if u >= alpha[i] else x
         state[i] = x
-        a0 += w[i] * x
-    return linear * u + ((a0 + a1) + (a2 + a3)) + offset
-
-
-@nb.njit(cache=True, inline="always")
-def _kp_hysteron(us, alpha_s, beta_s, x_prev):
-    """One ramp hysteron on the scaled input us = u/a."""
-    lo = min(1.0, max(0.0, us - alpha_s))
-    hi = min(1.0, max(0.0, us - beta_s))
-    return max(lo, min(hi, x_prev))
+        acc += w[i] * x
+    return acc
 
 
 @nb.njit(cache=True)
@@ -93,14 +93,7 @@ def preisach_step(u, params, state):
     """
     alpha, beta, w, linear, offset, low, high = params
     u = saturate(u, low, high)
-    acc = 0.0
-    for i in range(w.size):
-        if u >= alpha[i]:
-            state[i] = 1.0
-        elif u <= beta[i]:
-            state[i] = 0.0
-        acc += w[i] * state[i]
-    return linear * u + acc + offset
+    return linear * u + relay_sum(u, alpha, beta, w, state) + offset
 
 
 @nb.njit(cache=True, inline="always")
@@ -182,16 +175,22 @@ def lti_step(v, a, b, c, d, s):
     return y
 
 
-@nb.njit(cache=False)
-def chain_step(u, params, state):
-    """u -> saturate -> input LTI -> inner static plant -> output LTI -> y.
+@functools.cache
+def hammerstein(inner_step):
+    """Plant kernel u -> saturate -> input LTI -> inner static plant -> output LTI -> y.
 
-    ``params = (low, high, inner_step, inner_params, n_inner, a1, b1, c1, d1, a2, b2, c2, d2)``;
-    ``state = [inner state (n_inner), input LTI state, output LTI state]``.
+    ``params = (low, high, inner_params, n_inner, a1, b1, c1, d1, a2, b2, c2, d2)``;
+    ``state = [inner state (n_inner), input LTI state, output LTI state]``. The inner kernel is
+    closed over (not passed in ``params``), so a single step from Python costs no typing of a
+    function value; memoised, so it compiles once per inner kernel and process.
     """
-    low, high, inner, inner_params, n_inner, a1, b1, c1, d1, a2, b2, c2, d2 = params
-    m1 = b1.size
-    u = saturate(u, low, high)
-    v = lti_step(u, a1, b1, c1, d1, state[n_inner:n_inner + m1])
-    x = inner(v, inner_params, state[:n_inner])
-    return lti_step(x, a2, b2, c2, d2, state[n_inner + m1:])
+
+    @nb.njit(cache=False)
+    def hammerstein_step(u, params, state):
+        low, high, inner_params, n_inner, a1, b1, c1, d1, a2, b2, c2, d2 = params
+        m1 = b1.size
+        v = lti_step(saturate(u, low, high), a1, b1, c1, d1, state[n_inner:n_inner + m1])
+        x = inner_step(v, inner_params, state[:n_inner])
+        return lti_step(x, a2, b2, c2, d2, state[n_inner + m1:])
+
+    return hammerstein_step

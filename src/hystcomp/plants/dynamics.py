@@ -120,7 +120,7 @@ class HammersteinPlant(CompiledPlant):
     ``dynamics`` (:math:`G_{out}`, e.g. the mechanics) acts on the hysteresis output — the
     Hammerstein structure; the optional ``input_dynamics`` (:math:`G_{in}`, e.g. a coil lag)
     acts on its input, which makes it a Wiener-Hammerstein chain. The composed kernel
-    (:func:`hystcomp._kernels.plants.chain_step`) calls the inner plant's kernel and itself obeys
+    (:func:`hystcomp._kernels.plants.hammerstein`) closes over the inner plant's kernel and itself obeys
     the plant-kernel contract; its state is ``[inner state, G_in state, G_out state]``.
 
     Parameters
@@ -171,7 +171,7 @@ class HammersteinPlant(CompiledPlant):
         inner = self.static_plant.kernel()
         g1, g2 = self.input_dynamics, self.dynamics
         n_inner = inner.initial_state.size
-        params = (*self.input_range, inner.step, inner.params, n_inner,
+        params = (*self.input_range, inner.params, n_inner,
                   g1.a, g1.b, g1.c, g1.d, g2.a, g2.b, g2.c, g2.d)
         state = np.concatenate((inner.initial_state, np.zeros(g1.order), np.zeros(g2.order)))
-        return Kernel(_k.chain_step, params, state)
+        return Kernel(_k.hammerstein(inner.step), params, state)

@@ -49,8 +49,10 @@ def closed_loop_objective(plant: Any, controller_template: Any, reference: Any,
     -------
     callable
         ``f(positions (m, d)) -> costs (m,)`` with ``d = len(controller_template.tunable)``:
-        one :func:`~hystcomp.simulate.simulate_batch` call per evaluation, so every particle
-        of an iteration runs in one compiled call. Its
+        one :func:`~hystcomp.simulate.simulate_batch` per evaluation, prepared once
+        (:func:`~hystcomp.simulate.prepared_batch`: inputs checked and kernels built at this
+        call, so later changes to ``plant`` or ``controller_template`` are not seen), so every
+        particle of an iteration runs in one compiled call. Its
         attribute ``noise_state`` is the generator state it rewinds to (None without
         ``common_noise``), so a separate ``simulate`` can reproduce a cost exactly.
 
@@ -60,16 +62,19 @@ def closed_loop_objective(plant: Any, controller_template: Any, reference: Any,
     >>> f = closed_loop_objective(plant, template, reference)              # doctest: +SKIP
     >>> crossover_pso(f, [0.3, 200.0, 0.0], [(0, 2), (0, 2000), (0, 2e-3)])  # doctest: +SKIP
     """
-    from ..simulate import simulate_batch
+    from ..simulate import prepared_batch
 
     rng = getattr(plant, "rng", None)
     rewind = rng.bit_generator.state if common_noise and rng is not None else None
+    # Checks everything and builds the kernels once (the feedforward over the reference
+    # included); each evaluation then runs the loops only.
+    run = prepared_batch(plant, controller_template, reference, disturbance, start=start,
+                         **simulate_options)
 
     def objective(positions: np.ndarray) -> np.ndarray:
         if rewind is not None:
             rng.bit_generator.state = rewind
-        result = simulate_batch(plant, controller_template, reference, positions, disturbance,
-                                start=start, **simulate_options)
+        result = run(positions)
         costs = np.array(result.mse, dtype=np.float64)
         costs[result.diverged] = np.inf
         return costs
