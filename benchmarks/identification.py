@@ -20,7 +20,20 @@ import time
 import numpy as np
 
 from hystcomp import PIModel
-from hystcomp.identification import RWLS, fit_inverse_pi, threshold_grid
+from hystcomp.identification import RWLS, BoundedLS, fit_inverse_pi, threshold_grid
+
+
+class _BVLS(BoundedLS):
+    """The previous BoundedLS solver: scipy's BVLS on the reduced system (R, z)."""
+
+    def fit(self, Phi, y, weights=None):
+        from scipy.optimize import lsq_linear
+
+        R, z = self._reduce(Phi, y, weights)
+        lo = np.zeros(R.shape[0])
+        lo[list(self.free)] = -np.inf
+        self.params_ = lsq_linear(R, z, bounds=(lo, np.inf), method="bvls").x
+        return self
 
 
 def _data(n_samples: int):
@@ -71,6 +84,21 @@ def main() -> None:
               f"{res.metrics['nrmse_percent']:.4f} % of the u range")
     diff = np.max(np.abs(results["qr"].model(y) - results["seminormal"].model(y)))
     print(f"  qr vs seminormal fitted outputs: max diff {diff / np.ptp(u):.2e} of the u range")
+
+    # monotone (non-negative weights): the active-set BoundedLS against scipy's BVLS on the
+    # same regression (the previous solver), interleaved in this run
+    bvls = _BVLS(lower=0.0, free=(-1,), solver="seminormal")
+    for name, est in (("active set", BoundedLS(lower=0.0, free=(-1,), solver="seminormal")),
+                      ("scipy bvls (baseline)", bvls)):
+        sec, res = _median(lambda: fit_inverse_pi(u, y, n_operators=args.operators,
+                                                  estimator=est), args.repeats)
+        results[name] = res
+        print(f"monotone fit ({name:>21}): {sec:8.3f} s   fit NRMSE "
+              f"{res.metrics['nrmse_percent']:.4f} %, {np.sum(res.model.weights == 0)} "
+              "weights at 0")
+    diff = np.max(np.abs(results["active set"].model(y)
+                         - results["scipy bvls (baseline)"].model(y)))
+    print(f"  active set vs bvls fitted outputs: max diff {diff / np.ptp(u):.2e} of the u range")
 
     rng = np.random.default_rng(0)
     Phi = rng.standard_normal((args.updates + 1, n))

@@ -12,7 +12,11 @@ actuator with an identified 2000-operator inverse and the 0.02 mm random interfe
    streaming ``step``). One such run costs seconds, so a whole search (408-~600 runs) would
    take many minutes: we time ``--python-evals`` particle evaluations, check they give the
    same costs as the batched objective, and extrapolate to the search's ``nfev``;
-3. the ratio.
+3. the ratio;
+4. the search's wall time per particle-sample (``time / (nfev * N)``, the rows run in
+   ``os.cpu_count()`` threads) against the plant's own ``simulate`` time per sample, and the
+   same search through an objective that calls ``simulate_batch`` on every evaluation
+   (re-checking the inputs and recomputing the feedforward each time) as the baseline.
 
 Run: ``PYTHONPATH=src python benchmarks/tuning.py [--repeat 3] [--python-evals 4]``.
 """
@@ -27,7 +31,7 @@ import time
 
 import numpy as np
 
-from hystcomp.simulate import simulate
+from hystcomp.simulate import simulate, simulate_batch
 from hystcomp.tuning import crossover_pso, pso
 from hystcomp.reproduce.tuning_problem import msma_tuning_problem
 
@@ -60,6 +64,28 @@ def main() -> None:
               f"{args.repeat}), nfev = {res.nfev}, best MSE {res.fun:.4e} mm^2 at "
               f"{np.array2string(res.x, precision=4)}")
 
+    # cost per particle-sample against the plant alone, and against re-preparing per evaluation
+    n_eval = results["crossover-pso"][1].nfev
+    u = np.full(n, 0.3)
+    t_plant = statistics.median(_timed(lambda: prob.plant.simulate(u)) for _ in range(5)) / n
+
+    def unprepared(positions):
+        prob.plant.rng.bit_generator.state = prob.objective.noise_state
+        res = simulate_batch(prob.plant, prob.template, prob.reference, positions,
+                             prob.disturbance)
+        return np.where(res.diverged, np.inf, res.mse)
+
+    t_old = statistics.median(_timed(lambda: crossover_pso(unprepared, prob.hand_gains,
+                                                           prob.bounds, seed=0))
+                              for _ in range(args.repeat))
+    t_new = results["crossover-pso"][0]
+    per = t_new / (n_eval * n)
+    print(f"plant simulate alone: {t_plant * 1e6:.3f} us per sample; crossover-pso search "
+          f"{per * 1e6:.3f} us per particle-sample ({per / t_plant:.2f}x the plant, "
+          f"{os.cpu_count()} threads)")
+    print(f"crossover-pso with simulate_batch per evaluation (baseline): {t_old:6.2f} s; "
+          f"prepared objective {t_new:6.2f} s ({t_old / t_new:.1f}x faster)")
+
     # per-particle Python simulation on a few gain sets of the last swarm
     gains = results["crossover-pso"][1].positions[:args.python_evals]
     t = time.perf_counter()
@@ -79,6 +105,11 @@ def main() -> None:
         print(f"{name:14s} per-particle Python (extrapolated to nfev = {res.nfev}): "
               f"{t_slow:7.0f} s; ratio {t_slow / t_fast:6.0f}x")
 
+
+def _timed(fn) -> float:
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
 
 
 if __name__ == "__main__":

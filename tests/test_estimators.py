@@ -115,3 +115,41 @@ def test_estimators_are_interchangeable_in_the_fits():
     d = fit_pi(u, y, n_operators=8, estimator=RWLS(method="recursive"))
     np.testing.assert_array_equal(c.model.weights, d.model.weights)
     assert d.settings["method"] == "recursive" and not d.settings["monotone"]
+
+
+@pytest.mark.parametrize("case", ["lower", "upper", "mixed"])
+def test_one_sided_active_set_equals_bvls_on_stop_regressors(case):
+    # An independent solver (scipy's BVLS) on the same reduced system: the active-set path of
+    # BoundedLS must give the same fitted output to 1e-9 of its range.
+    from scipy.optimize import lsq_linear
+
+    from hystcomp.identification.batch import reduce_batch
+    from hystcomp.operators import StopOperatorBank
+
+    rng = np.random.default_rng(3)
+    t = np.arange(1500) / 500.0
+    x = 0.5 * (1 + np.exp(-0.3 * t) * np.sin(2 * np.pi * t - np.pi / 2))
+    phi = np.column_stack([x, StopOperatorBank(np.linspace(0, 1, 80, endpoint=False)).run(x)[0],
+                           np.ones(x.size)])
+    n = phi.shape[1]
+    y = phi @ (rng.standard_normal(n) * np.exp(-np.arange(n) / 20)) \
+        + 1e-3 * rng.standard_normal(x.size)
+    lower = np.where(np.arange(n) % 2 == 0, 0.0, -np.inf) if case == "mixed" else 0.0
+    upper = np.where(np.arange(n) % 2 == 1, 0.01, np.inf) if case == "mixed" else np.inf
+    if case == "upper":
+        lower, upper = -np.inf, 0.0
+    est = BoundedLS(lower, upper, free=(-1,), solver="seminormal").fit(phi, y)
+    R, z = reduce_batch(phi, y, np.ones(x.size), 1.0, 1e4, np.zeros(n), "seminormal")
+    lo = np.broadcast_to(lower, (n,)).astype(float).copy()
+    hi = np.broadcast_to(upper, (n,)).astype(float).copy()
+    lo[-1], hi[-1] = -np.inf, np.inf
+    ref = lsq_linear(R, z, bounds=(lo, hi), method="bvls", tol=1e-14).x
+    at_bound = np.sum((est.params_ == lo) | (est.params_ == hi))
+    assert at_bound > 5  # the constraints are active
+    assert np.all(est.params_ >= lo) and np.all(est.params_ <= hi)
+    assert np.abs(phi @ est.params_ - phi @ ref).max() <= 1e-9 * np.ptp(y)
+
+
+def test_two_sided_bounds_take_bvls_and_hold():
+    est = BoundedLS(0.0, 1.0, **WEAK).fit(np.eye(3), [2.0, -1.0, 0.5])
+    np.testing.assert_allclose(est.params_, [1.0, 0.0, 0.5], atol=1e-9)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._kernels import entry_point
 from .._validation import as_float, as_vector
 from ..contract import Kernel
 
@@ -29,8 +30,10 @@ class CompiledController:
 
     def _start_streaming(self) -> None:
         k = self.kernel()
-        self._step, self._params, self._initial = k.step, k.params, k.initial_state
+        self._params, self._initial = k.params, k.initial_state
         self.reset()
+        # the compiled entry point for (float, float, params, state): no per-call type dispatch
+        self._step = entry_point(k.step, 0.0, 0.0, self._params, self._state)
 
     def reset(self) -> None:
         """Return to the initial state."""

@@ -77,8 +77,10 @@ def reduce_batch(Phi: np.ndarray, y: np.ndarray, weights: np.ndarray, lam: float
 
 
 def _normal_equations(Phi, y, scales, prior, theta0):
-    weighted = np.asfortranarray(Phi * scales[:, None])
-    gram = sla.blas.dsyrk(1.0, weighted, trans=1, lower=0)
+    # Unit row scales (no forgetting, unit weights) need no scaled copy of Phi. The Gram matrix
+    # is the syrk of the (n, N) transpose, a Fortran-ordered view of the C-ordered rows: no copy.
+    weighted = Phi if np.all(scales == 1.0) else Phi * scales[:, None]
+    gram = sla.blas.dsyrk(1.0, weighted.T, trans=0, lower=0)
     gram[np.diag_indices_from(gram)] += prior * prior
     h = weighted.T @ (scales * y) + prior * prior * theta0
     return gram, h

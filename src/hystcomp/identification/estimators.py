@@ -13,9 +13,15 @@ minimiser of the weighted, prior-regularised criterion of :class:`~hystcomp.iden
 over the estimator's feasible set. Three estimators share it:
 
 * :class:`~hystcomp.identification.RWLS`: unconstrained (batch closed form or the recursion);
-* :class:`BoundedLS`: box constraints ``lower <= theta <= upper`` (bounded-variable least
-  squares, :func:`scipy.optimize.lsq_linear` with ``method="bvls"``, on the triangular
-  reduction ``(R, z)``); non-negative weights are ``BoundedLS(lower=0, free=(-1,))``;
+* :class:`BoundedLS`: box constraints ``lower <= theta <= upper`` on the triangular reduction
+  ``(R, z)``; non-negative weights are ``BoundedLS(lower=0, free=(-1,))``. One-sided bounds
+  (the usual case) are shifted and mirrored to ``t >= 0`` and solved by the Lawson-Hanson
+  active set on the normal equations ``H = R'R``, ``g = R'z``
+  (:func:`hystcomp._kernels.nnls.nnls_gram`, Lawson & Hanson ch. 23), then the passive
+  variables are re-solved by least squares on the columns ``R[:, P]`` (QR), so the result
+  has the accuracy of the triangular system, not of ``H``; a variable bounded on both sides
+  sends the problem to bounded-variable least squares (:func:`scipy.optimize.lsq_linear`,
+  ``method="bvls"``);
 * :class:`ConstrainedLS`: general linear inequalities ``A theta >= b`` (a quadratic program),
   solved exactly as a least-distance problem by non-negative least squares (Lawson & Hanson,
   *Solving Least Squares Problems*, SIAM 1995, ch. 23): with ``w = R theta - z`` the problem is
@@ -149,12 +155,72 @@ class BoundedLS(_Reduced):
         if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or not np.all(lo < hi):
             raise ValidationError(f"bounds of {self._name} must satisfy lower < upper; got "
                                   f"lower = {self.lower!r}, upper = {self.upper!r}")
-        self.params_ = lsq_linear(R, z, bounds=(lo, hi), method="bvls").x
+        one_sided = np.isinf(lo) | np.isinf(hi)
+        self.params_ = (_one_sided_ls(R, z, lo, hi) if one_sided.all()
+                        else lsq_linear(R, z, bounds=(lo, hi), method="bvls").x)
         return self
 
     def __repr__(self) -> str:
         return (f"BoundedLS(lower={self.lower!r}, upper={self.upper!r}, free={self.free}, "
                 f"forgetting_factor={self.forgetting_factor!r})")
+
+
+#: Gradient tolerance of the active set, relative to max |R'z|.
+_NNLS_TOL = 1e-14
+#: Active-set steps on R after the run on H = R'R, before BVLS takes over.
+_POLISH_STEPS = 200
+
+
+def _one_sided_ls(R: np.ndarray, z: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """min ||R theta - z|| with each theta_i free, >= lo_i or <= hi_i (never both finite).
+
+    theta = c + D t with c_i = lo_i, D_i = 1 (lower bound), c_i = hi_i, D_i = -1 (upper bound),
+    c_i = 0, D_i = 1 (free): min ||R D t - (z - R c)|| over t_i >= 0 for the bounded i.
+    """
+    from .._kernels.nnls import nnls_gram
+
+    n = R.shape[0]
+    free = np.isinf(lo) & np.isinf(hi)
+    upper = ~free & np.isinf(lo)
+    c = np.where(free, 0.0, np.where(upper, hi, lo))
+    d = np.where(upper, -1.0, 1.0)
+    Rt = R * d[None, :]
+    zt = z - R @ c
+    H = sla.blas.dsyrk(1.0, Rt, trans=1, lower=0)
+    H = np.triu(H) + np.triu(H, 1).T
+    g = Rt.T @ zt
+    t = np.zeros(n)
+    tol = _NNLS_TOL * max(float(np.abs(g).max()), 1e-300)
+    if nnls_gram(H, g, free, tol, 10 * n + 10, t) < 0:
+        return lsq_linear(R, z, bounds=(lo, hi), method="bvls").x
+    # The same active set continued on R itself (least squares on the columns R[:, P] by QR,
+    # gradient R'(z - R t)): H = R'R squares the condition number, so the passive set found on
+    # H is refined here to the accuracy of R; usually a few steps.
+    passive = free | (t > 0.0)
+    # optimality on R: no bounded variable at 0 with a positive gradient w_j = R_j'(z - R t)
+    for _ in range(_POLISH_STEPS):
+        while True:
+            cols = np.flatnonzero(passive)
+            tp = sla.lstsq(Rt[:, cols], zt, check_finite=False, lapack_driver="gelsy")[0]
+            bad = ~free[cols] & (tp <= 0.0)
+            if not bad.any():
+                t[cols] = tp
+                break
+            step = t[cols][bad] / (t[cols][bad] - tp[bad])
+            alpha = float(step.min())
+            t[cols] += alpha * (tp - t[cols])
+            hit = cols[bad][step <= alpha]
+            t[hit] = 0.0
+            passive[hit] = False
+            t[~passive] = 0.0
+        w = Rt.T @ (zt - Rt @ t)
+        w[passive | free] = -np.inf
+        j = int(np.argmax(w))
+        if not w[j] > 0.0:
+            return c + d * t
+        passive[j] = True
+        t[j] = 0.0
+    return lsq_linear(R, z, bounds=(lo, hi), method="bvls").x
 
 
 class ConstrainedLS(_Reduced):

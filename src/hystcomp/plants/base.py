@@ -40,6 +40,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from .._kernels import entry_point
 from .._kernels.plants import simulate_kernel
 from .._validation import as_float, as_signal
 from ..contract import Kernel
@@ -93,6 +94,8 @@ class CompiledPlant:
         self.rng = np.random.default_rng(seed)
         self._kernel = self.kernel()
         self._state = self._kernel.initial_state.copy()
+        # the compiled entry point for (float, params, state): no per-call type dispatch
+        self._step = entry_point(self._kernel.step, 0.0, self._kernel.params, self._state)
 
     def kernel(self) -> Kernel:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -130,10 +133,13 @@ class CompiledPlant:
 
     def step(self, u: float) -> float:
         """Apply one input sample; returns the (noisy, if configured) measured output."""
-        us = np.array([as_float(u, "u", type(self).__name__)])
-        y = np.empty(1)
-        simulate_kernel(self._kernel.step, self._kernel.params, self._state, us, y)
-        return float(y[0] + self.measurement_noise(1)[0])
+        # u - u is 0.0 exactly for a finite float and NaN for NaN or +-inf
+        if type(u) is not float or u - u != 0.0:
+            u = as_float(u, "u", type(self).__name__)
+        y = self._step(u, self._kernel.params, self._state)
+        if self.noise_rms == 0.0:
+            return y
+        return y + self.noise_rms * float(self.rng.standard_normal())
 
     def simulate(self, u) -> np.ndarray:
         """Apply the input sequence ``u`` from the current state; equals repeated :meth:`step`."""
