@@ -9,7 +9,7 @@ from pathlib import Path
 
 import click
 
-_METHODS = ("crossover-pso", "pso")
+_METHODS = ("crossover-pso", "pso", "robust")
 
 
 def _json_number(value: float) -> float | None:
@@ -47,7 +47,7 @@ def tune(plant_name, model_path, method, particles, iterations, seed, disturbanc
 
     from .._atomic import atomic_write
     from ..model_io import load_model
-    from ..tuning import crossover_pso, evaluate_gains, plot_convergence, pso
+    from ..tuning import crossover_pso, evaluate_gains, plot_convergence, pso, robust
     from ..reproduce.tuning_problem import msma_tuning_problem
 
     if method == "crossover-pso" and particles % 2:
@@ -62,8 +62,10 @@ def tune(plant_name, model_path, method, particles, iterations, seed, disturbanc
     problem = msma_tuning_problem(inverse, duration=duration, disturbance_amplitude=disturbance,
                                   n_operators=n_operators)
     hand_cost = evaluate_gains(problem.objective, problem.hand_gains)
-    optimiser = crossover_pso if method == "crossover-pso" else pso
-    with tqdm(total=iterations, desc=method, unit="it", leave=False) as bar:
+    optimiser = {"crossover-pso": crossover_pso, "pso": pso, "robust": robust}[method]
+    # robust reports once per restart (its default: 5)
+    steps = 5 if method == "robust" else iterations
+    with tqdm(total=steps, desc=method, unit="it", leave=False) as bar:
         def progress(partial):
             bar.update(1)
             bar.set_postfix(best=f"{partial.fun:.3e}")

@@ -26,7 +26,25 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["MSMATuningProblem", "msma_tuning_problem"]
+__all__ = ["MSMATuningProblem", "msma_tuning_problem", "asymmetric_bouc_wen_plant"]
+
+
+def asymmetric_bouc_wen_plant(seed: int = 1) -> Any:
+    """A second test plant for the tuners: asymmetric Bouc-Wen hysteresis in the MSMA's loop.
+
+    ``BoucWenPlant(d=1, alpha=0.5, beta=3, gamma=1.5, n=1)`` on [0, 0.7] (gamma > 0: the
+    ascending and descending branches differ in shape, so the loops are not point-symmetric),
+    between the MSMA's 1 ms coil lag and its 400 Hz / 0.7 mechanics scaled by 1.7 (output about
+    0..1 mm), 1 µm sensor noise, Ts = 1e-4 s: the same loop timing and units as the MSMA.
+    """
+    from ..plants import BoucWenPlant, HammersteinPlant, LinearDynamics
+
+    ts = 1e-4
+    return HammersteinPlant(
+        BoucWenPlant(d=1.0, alpha=0.5, beta=3.0, gamma=1.5, n=1.0, input_range=(0.0, 0.7)),
+        LinearDynamics.second_order(400.0, 0.7, ts, gain=1.7),
+        LinearDynamics.first_order(1e-3, ts), input_unit="T", output_unit="mm",
+        noise_rms=0.001, seed=seed, sample_time=ts)
 
 
 @dataclass(frozen=True)
@@ -45,7 +63,8 @@ class MSMATuningProblem:
 
 def msma_tuning_problem(inverse_model: Any = None, *, duration: float = 1.0,
                         disturbance_amplitude: float | None = None, disturbance_seed: int = 0,
-                        plant_seed: int = 1, n_operators: int = 2000) -> MSMATuningProblem:
+                        plant_seed: int = 1, n_operators: int = 2000,
+                        plant: Any = None) -> MSMATuningProblem:
     """Build the MSMA tuning problem of the module docstring.
 
     Parameters
@@ -62,6 +81,9 @@ def msma_tuning_problem(inverse_model: Any = None, *, duration: float = 1.0,
         Seeds of the interference and of the plant's measurement noise.
     n_operators : int, default 2000
         Stop operators of the identified inverse (only without ``inverse_model``).
+    plant : CompiledPlant, optional
+        Another plant in place of the config's MSMA actuator (same sample time and an input
+        range of its own, e.g. :func:`asymmetric_bouc_wen_plant`); ``plant_seed`` is then unused.
     """
     from ..tuning import closed_loop_objective
     from .config import load_config
@@ -72,7 +94,7 @@ def msma_tuning_problem(inverse_model: Any = None, *, duration: float = 1.0,
     samples = max(10, int(round(duration / ts)))
     cfg = load_config(identification__n_operators=n_operators, reference__samples=samples,
                       interference__amplitude=disturbance_amplitude or 0.0)
-    plant = make_plant(cfg, plant_seed)
+    plant = make_plant(cfg, plant_seed) if plant is None else plant
     if inverse_model is None:
         inverse_model = identify(cfg, plant)[1].model
     reference = make_reference(cfg)

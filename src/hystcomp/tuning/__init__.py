@@ -1,4 +1,5 @@
-"""Tuning by particle swarm optimisation: the paper's crossover PSO and the classical PSO.
+"""Tuning by particle swarm optimisation: the paper's crossover PSO, the classical PSO and a
+robust global mode (:func:`robust`: restarted PSO over the log-warped bounds, then a polish).
 
 Both take an objective vectorised over particles, ``f(positions (m, d)) -> costs (m,)``
 (for PID tuning the batched closed-loop tracking MSE, ``inf`` for diverging particles), bounds as
@@ -11,6 +12,7 @@ from .objective import closed_loop_objective
 from .plotting import plot_convergence
 from .pso import pso
 from .result import TuningResult
+from .robust import robust
 
-__all__ = ["crossover_pso", "pso", "evaluate_gains", "TuningResult", "plot_convergence",
+__all__ = ["crossover_pso", "pso", "robust", "evaluate_gains", "TuningResult", "plot_convergence",
            "closed_loop_objective"]

@@ -41,7 +41,7 @@ class TuningResult:
     costs : ndarray, shape (n_particles,)
         Costs of ``positions`` (``nan`` returned by the objective is stored as ``inf``).
     method : str
-        ``"crossover-pso"`` or ``"pso"``.
+        ``"crossover-pso"``, ``"pso"`` or ``"robust"``.
     success : bool
         True when the search ran to its iteration limit and found a finite cost (as in scipy,
         a stop requested by the callback is reported as ``success=False``).
