@@ -6,7 +6,10 @@ Usage::
 
 Compares, in the same run, the compiled ``MSMAActuator().simulate`` (default plant: coil lag,
 KP hysteresis, mechanics, sensor noise) and the static hysteresis alone against a pure-Python
-per-step loop over the same KP recursion (numpy vectorised over the hysterons).
+per-step loop over the same KP recursion (numpy vectorised over the hysterons); the KP and
+Preisach kernels (370 hysterons) against the previous kernels (commit 1f76601: scalar loops,
+four fixed partial sums for KP, branches for Preisach; copied below), interleaved in the same
+run; a Bouc-Wen plant and a single ``plant.step()`` from Python.
 """
 
 from __future__ import annotations
@@ -16,9 +19,64 @@ import platform
 import sys
 import time
 
+import numba as nb
 import numpy as np
 
-from hystcomp.plants import MSMAActuator
+from hystcomp._kernels.plants import saturate, simulate_kernel
+from hystcomp.plants import BoucWenPlant, MSMAActuator, PreisachPlant
+
+
+@nb.njit(inline="always")
+def _hysteron(us, alpha_s, beta_s, x_prev):
+    return max(min(1.0, max(0.0, us - alpha_s)), min(min(1.0, max(0.0, us - beta_s)), x_prev))
+
+
+@nb.njit
+def previous_kp_step(u, params, state):
+    """The KP kernel of 1f76601 (no fastmath, four partial sums)."""
+    alpha_s, beta_s, w, inv_a, linear, offset, low, high = params
+    u = saturate(u, low, high)
+    us = u * inv_a
+    a0 = a1 = a2 = a3 = 0.0
+    n = w.size
+    n4 = n - n % 4
+    for i in range(0, n4, 4):
+        for j in range(4):
+            state[i + j] = _hysteron(us, alpha_s[i + j], beta_s[i + j], state[i + j])
+        a0 += w[i] * state[i]
+        a1 += w[i + 1] * state[i + 1]
+        a2 += w[i + 2] * state[i + 2]
+        a3 += w[i + 3] * state[i + 3]
+    for i in range(n4, n):
+        state[i] = _hysteron(us, alpha_s[i], beta_s[i], state[i])
+        a0 += w[i] * state[i]
+    return linear * u + ((a0 + a1) + (a2 + a3)) + offset
+
+
+@nb.njit
+def previous_preisach_step(u, params, state):
+    """The Preisach kernel of 1f76601 (branches)."""
+    alpha, beta, w, linear, offset, low, high = params
+    u = saturate(u, low, high)
+    acc = 0.0
+    for i in range(w.size):
+        if u >= alpha[i]:
+            state[i] = 1.0
+        elif u <= beta[i]:
+            state[i] = 0.0
+        acc += w[i] * state[i]
+    return linear * u + acc + offset
+
+
+def _kernel_rate(step, kernel, u, repeats=5):
+    """Samples/s of ``step`` over ``u`` with ``kernel``'s params and state."""
+    y = np.empty(u.size)
+
+    def run():
+        simulate_kernel(step, kernel.params, kernel.fresh_state(), u, y)
+
+    run()
+    return u.size / median_time(run, repeats), y.copy()
 
 
 def median_time(fn, repeats: int = 5) -> float:
@@ -63,6 +121,33 @@ def main(n: int = 1_000_000) -> None:
             ("pure-Python per-step loop (numpy over hysterons), KP", t_py)]
     for name, tt in rows:
         print(f"  {name:58s} {n / tt / 1e6:8.3f} M samples/s  ({t_py / tt:7.1f}x baseline)")
+
+    kp = static.hysteresis
+    pr = PreisachPlant(kp.alpha, kp.beta, kp.weights, kp.input_range)
+    print(f"hysteresis kernels, {kp.n_hysterons} hysterons, {n} samples, current vs previous "
+          "kernel (interleaved, median of 3):")
+    for name, plant, old in (("KP", kp, previous_kp_step), ("Preisach", pr,
+                                                            previous_preisach_step)):
+        k = plant.kernel()
+        rates = {"previous": [], "current": []}
+        for _ in range(3):
+            r_old, y_old = _kernel_rate(old, k, u, 1)
+            r_new, y_new = _kernel_rate(k.step, k, u, 1)
+            rates["previous"].append(r_old)
+            rates["current"].append(r_new)
+        r_old, r_new = np.median(rates["previous"]), np.median(rates["current"])
+        print(f"  {name:9s} current {r_new / 1e6:7.2f} M samples/s, previous {r_old / 1e6:7.2f}"
+              f" ({r_new / r_old:.1f}x); outputs differ by "
+              f"{np.max(np.abs(y_new - y_old)):.1e} (summation order)")
+    bw = BoucWenPlant(gamma=0.5, input_range=(-1.0, 1.0))
+    bw.simulate(u[:10])
+    t_bw = median_time(lambda: bw.simulate(u))
+    print(f"  Bouc-Wen (RK4, 4 substeps): {n / t_bw / 1e6:.2f} M samples/s")
+    plant.reset()
+    plant.step(0.1)
+    n_step = 20_000
+    t_step = median_time(lambda: [plant.step(0.3) for _ in range(n_step)], 3) / n_step
+    print(f"  MSMAActuator().step(u) from Python: {t_step * 1e6:.2f} µs per call")
 
 
 if __name__ == "__main__":

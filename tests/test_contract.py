@@ -167,3 +167,21 @@ def test_common_random_numbers_hold_on_the_python_engine():
 def _hybrid():
     return HybridController(demo_model().inverse().to_stop(), PID(0.4, 60.0, 1e-4, TS),
                             u_min=-0.5, u_max=1.5)
+
+
+def test_fast_step_is_bitwise_the_dispatcher_step():
+    from hystcomp.control import PID, HybridController
+    from hystcomp.models import StopPIModel
+    from hystcomp.plants import MSMAActuator
+
+    rng = np.random.default_rng(5)
+    model = StopPIModel(0.5, np.linspace(0.0, 0.5, 300), rng.uniform(0, 1e-3, 300), 0.1)
+    hybrid = HybridController(model, PID(0.3, 200.0, 1e-4, 1e-4), u_min=0.0, u_max=0.7)
+    xs = rng.uniform(0.0, 1.0, 300)
+    for kern, n_in in ((model.kernel(), 1), (MSMAActuator().kernel(), 1),
+                       (hybrid.kernel(), 2)):
+        fast, a, b = kern.fast_step(n_in), kern.fresh_state(), kern.fresh_state()
+        for x in xs:
+            args = (float(x),) * n_in
+            assert fast(*args, kern.params, a) == kern.step(*args, kern.params, b)
+        assert np.array_equal(a, b)

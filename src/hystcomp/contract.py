@@ -80,6 +80,17 @@ class Kernel:
         """A writable copy of the initial state."""
         return self.initial_state.copy()
 
+    def fast_step(self, n_inputs: int = 1) -> Any:
+        """``step`` as a plain compiled callable for calls from Python, with the same
+        signature and bitwise the same results: numba's per-call type dispatch (about 1 µs for
+        a tuple of arrays) is resolved once here. ``n_inputs`` is 1 for a model or a plant
+        (``x``/``u``), 2 for a controller (``r, y``); call it with floats, this ``params`` and
+        a float64 state array (unchecked: the real-time fast path).
+        """
+        from ._kernels import entry_point
+
+        return entry_point(self.step, *([0.0] * n_inputs), self.params, self.fresh_state())
+
 
 def precompute(kernel: Kernel, reference: np.ndarray) -> np.ndarray:
     """The commands of an open-loop controller kernel over a whole reference.
