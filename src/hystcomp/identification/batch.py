@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg as sla
+from threadpoolctl import threadpool_limits
 
 __all__ = ["BATCH_SOLVERS", "reduce_batch", "solve_batch"]
 
@@ -71,7 +72,10 @@ def reduce_batch(Phi: np.ndarray, y: np.ndarray, weights: np.ndarray, lam: float
         rr = sla.qr(aug, mode="r", overwrite_a=True, check_finite=False)[0]
         return np.triu(rr[:n, :n]), rr[:n, n].copy()
     gram, h = _normal_equations(Phi, y, scales, prior, theta0)
-    R = sla.cholesky(gram, lower=False, overwrite_a=True, check_finite=False)
+    # One BLAS thread for the factorisation: it is a tenth of the syrk's flops, and OpenBLAS's
+    # threaded potrf slows down 10-25x when the cores are shared (measured on 2 loaded cores).
+    with threadpool_limits(1, user_api="blas"):
+        R = sla.cholesky(gram, lower=False, overwrite_a=True, check_finite=False)
     z = sla.solve_triangular(R, h, trans="T", check_finite=False)
     return R, z
 

@@ -40,6 +40,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import lsq_linear, nnls
+from threadpoolctl import threadpool_limits
 
 from .._validation import as_float, as_vector, check_same_length
 from ..errors import NotFittedError, ShapeError, ValidationError
@@ -172,6 +173,14 @@ _POLISH_STEPS = 200
 
 
 def _one_sided_ls(R: np.ndarray, z: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """:func:`_one_sided_active_set` with one BLAS thread (its dense steps are small; threaded
+    OpenBLAS slows down many times on shared cores)."""
+    with threadpool_limits(1, user_api="blas"):
+        return _one_sided_active_set(R, z, lo, hi)
+
+
+def _one_sided_active_set(R: np.ndarray, z: np.ndarray, lo: np.ndarray,
+                          hi: np.ndarray) -> np.ndarray:
     """min ||R theta - z|| with each theta_i free, >= lo_i or <= hi_i (never both finite).
 
     theta = c + D t with c_i = lo_i, D_i = 1 (lower bound), c_i = hi_i, D_i = -1 (upper bound),
