@@ -125,3 +125,17 @@ def test_tune_identifies_a_model_when_none_is_given(tmp_path, capsys):
     assert main(argv) == 0
     assert "identifying an inverse model (50 stop operators)" in capsys.readouterr().out
     assert json.loads((out / "tuning.json").read_text())["model"] is None
+
+
+def test_tune_robust_method(tmp_path, capsys):
+    inv = msma_tuning_problem(n_operators=100, duration=0.05).inverse_model
+    model = save_model(inv, tmp_path / "model.json")
+    out = tmp_path / "run"
+    argv = ["tune", "--model", str(model), "--method", "robust", "--particles", "3",
+            "--iterations", "2", "--duration", "0.05", "--out", str(out)]
+    assert main(argv) == 0
+    doc = json.loads((out / "tuning.json").read_text())
+    # 5 restarts x 3 particles x (2 + 1) evaluations, then at most 150 for the polish (+1: x0)
+    assert doc["method"] == "robust" and 45 <= doc["nfev"] <= 45 + 1 + 150
+    assert doc["best_cost"] == min(doc["best_history"]) <= doc["hand_cost"]
+    assert all(lo <= g <= hi for g, (lo, hi) in zip(doc["best_gains"].values(), doc["bounds"]))
