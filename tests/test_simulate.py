@@ -183,3 +183,26 @@ def test_import_does_not_load_matplotlib():
 def test_bad_arguments_are_refused(call, exc, match):
     with pytest.raises(exc, match=match):
         call(StaticPIPlant(), _hybrid())
+
+
+def test_prepared_batch_runs_equal_simulate_batch_bitwise():
+    from hystcomp.plants import MSMAActuator
+    from hystcomp.simulate import prepared_batch
+
+    plant = MSMAActuator(seed=4)  # noisy: every run draws its noise from plant.rng
+    template = HybridController(demo_model().inverse(), PID(0.3, 200.0, 0.0, 1e-4),
+                                u_min=0.0, u_max=0.7)
+    ref = 0.5 + 0.3 * np.sin(2 * np.pi * np.arange(600) * 1e-4 * 20)
+    gains = np.array([[0.3, 200.0, 0.0], [0.1, 50.0, 1e-5], [0.6, 400.0, 0.0]])
+    state = plant.rng.bit_generator.state
+    run = prepared_batch(plant, template, ref, start=50)
+    first = run(gains, return_signals=True)
+    plant.rng.bit_generator.state = state
+    again = run(gains[::-1])
+    plant.rng.bit_generator.state = state
+    ref_batch = simulate_batch(plant, template, ref, gains, start=50, return_signals=True)
+    np.testing.assert_array_equal(first.mse, ref_batch.mse)
+    np.testing.assert_array_equal(first.y, ref_batch.y)
+    np.testing.assert_array_equal(again.mse, first.mse[::-1])
+    with pytest.raises(ShapeError):
+        run(np.zeros((2, 2)))
