@@ -65,9 +65,9 @@ class Kernel:
     step : numba dispatcher
         The step function (signature by role, see the module docstring).
     params : tuple
-        Numba-compatible values (arrays, floats, nested tuples). Step functions may be nested
-        too (``HammersteinPlant`` does), but numba then types the tuple in Python on every call
-        from Python (~100 µs), so streaming kernels close over their parts instead.
+        Numba-compatible values (arrays, floats, nested tuples). No step functions: numba
+        would type such a tuple in Python on every call from Python (~100 µs), so composed
+        kernels (``HammersteinPlant``, the hybrid controller) close over their parts instead.
     initial_state : ndarray, shape (n_state,)
         Flat float64 state at the start; never modified by the step (callers copy it).
     """
@@ -79,6 +79,17 @@ class Kernel:
     def fresh_state(self) -> np.ndarray:
         """A writable copy of the initial state."""
         return self.initial_state.copy()
+
+    def fast_step(self, n_inputs: int = 1) -> Any:
+        """``step`` as a plain compiled callable for calls from Python, with the same
+        signature and bitwise the same results: numba's per-call type dispatch (about 1 µs for
+        a tuple of arrays) is resolved once here. ``n_inputs`` is 1 for a model or a plant
+        (``x``/``u``), 2 for a controller (``r, y``); call it with floats, this ``params`` and
+        a float64 state array (unchecked: the real-time fast path).
+        """
+        from ._kernels import entry_point
+
+        return entry_point(self.step, *([0.0] * n_inputs), self.params, self.fresh_state())
 
 
 def precompute(kernel: Kernel, reference: np.ndarray) -> np.ndarray:

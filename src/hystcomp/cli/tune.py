@@ -13,7 +13,7 @@ from ._common import SEED, Finite, check_run_size, outputs, progress_bar
 from ._loop import default_reference, load_loop
 from ._settings import QUICK_ENV, quick
 
-_METHODS = ("crossover-pso", "pso")
+_METHODS = ("crossover-pso", "pso", "robust")
 #: Plants whose gain bounds and hand-tuned start are known (the reproduction's [pid]/[tuning]).
 _TUNABLE = ("msma",)
 _QUICK_ITERATIONS = 5
@@ -119,7 +119,7 @@ def _tune(loop, plant_name, model_label, method, particles, iterations, seed, di
     from ..gains_io import save_gains
     from ..signals import random_interference
     from ..tuning import closed_loop_objective, crossover_pso, evaluate_gains, plot_convergence
-    from ..tuning import pso
+    from ..tuning import pso, robust
 
     reference = default_reference(loop, None, None, 1.0, duration, ts)
     d = (None if disturbance is None
@@ -130,8 +130,10 @@ def _tune(loop, plant_name, model_label, method, particles, iterations, seed, di
     template = loop.hybrid(*hand, ts, form=cfg["pid"]["form"])
     objective = closed_loop_objective(loop.plant, template, reference, d)
     hand_cost = evaluate_gains(objective, hand)
-    optimiser = crossover_pso if method == "crossover-pso" else pso
-    with progress_bar(total=iterations, desc=method, unit="it") as bar:
+    optimiser = {"crossover-pso": crossover_pso, "pso": pso, "robust": robust}[method]
+    # robust reports once per restart (its default: 5)
+    steps = 5 if method == "robust" else iterations
+    with progress_bar(total=steps, desc=method, unit="it") as bar:
         def progress(partial):
             raise_if_pending()
             bar.update(1)

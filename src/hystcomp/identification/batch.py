@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg as sla
+from threadpoolctl import threadpool_limits
 
 __all__ = ["BATCH_SOLVERS", "reduce_batch", "solve_batch"]
 
@@ -71,14 +72,19 @@ def reduce_batch(Phi: np.ndarray, y: np.ndarray, weights: np.ndarray, lam: float
         rr = sla.qr(aug, mode="r", overwrite_a=True, check_finite=False)[0]
         return np.triu(rr[:n, :n]), rr[:n, n].copy()
     gram, h = _normal_equations(Phi, y, scales, prior, theta0)
-    R = sla.cholesky(gram, lower=False, overwrite_a=True, check_finite=False)
+    # One BLAS thread for the factorisation: it is a tenth of the syrk's flops, and OpenBLAS's
+    # threaded potrf slows down 10-25x when the cores are shared (measured on 2 loaded cores).
+    with threadpool_limits(1, user_api="blas"):
+        R = sla.cholesky(gram, lower=False, overwrite_a=True, check_finite=False)
     z = sla.solve_triangular(R, h, trans="T", check_finite=False)
     return R, z
 
 
 def _normal_equations(Phi, y, scales, prior, theta0):
-    weighted = np.asfortranarray(Phi * scales[:, None])
-    gram = sla.blas.dsyrk(1.0, weighted, trans=1, lower=0)
+    # Unit row scales (no forgetting, unit weights) need no scaled copy of Phi. The Gram matrix
+    # is the syrk of the (n, N) transpose, a Fortran-ordered view of the C-ordered rows: no copy.
+    weighted = Phi if np.all(scales == 1.0) else Phi * scales[:, None]
+    gram = sla.blas.dsyrk(1.0, weighted.T, trans=0, lower=0)
     gram[np.diag_indices_from(gram)] += prior * prior
     h = weighted.T @ (scales * y) + prior * prior * theta0
     return gram, h
