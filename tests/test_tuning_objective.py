@@ -137,7 +137,8 @@ def test_tune_identifies_a_model_when_none_is_given(tmp_path, capsys):
 
 def test_tune_robust_method(tmp_path, capsys):
     inv = msma_tuning_problem(n_operators=100, duration=0.05).inverse_model
-    model = save_model(inv, tmp_path / "model.json")
+    model = save_model(inv, tmp_path / "model.json",
+                       {"role": "inverse", "output_range": [0.0, 0.9]})
     out = tmp_path / "run"
     argv = ["tune", "--model", str(model), "--method", "robust", "--particles", "3",
             "--iterations", "2", "--duration", "0.05", "--out", str(out)]
