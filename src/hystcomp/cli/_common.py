@@ -12,7 +12,7 @@ import click
 from .._atomic import OutputSet
 from .._limits import check_memory, signal_bytes
 
-__all__ = ["Finite", "SEED", "outputs", "check_feedforward", "check_run_size", "progress_bar"]
+__all__ = ["Finite", "SEED", "outputs", "check_initial_slope", "check_run_size", "progress_bar"]
 
 #: Seeds: numpy accepts any non-negative integer; 2**63 - 1 keeps ``seed + 1`` in int64.
 SEED = click.IntRange(0, 2**63 - 2)
@@ -37,19 +37,13 @@ def outputs(folder_or_files: Iterable[tuple[str | os.PathLike, str]],
     return OutputSet(folder_or_files, inputs=[p for p in inputs if p is not None])
 
 
-def check_feedforward(model, plant_input_unit: str, plant_output_unit: str,
-                      option: str = "--model") -> None:
-    """Refuse an inverse model (desired output -> plant input) that cannot serve as the
-    feedforward of the plant: recorded units other than output unit -> input unit, or an
-    initial slope ``p0 <= 0`` (play form :math:`p_0 = a + \\sum_i b_i` of a stop model), which
-    moves the command against the desired output from rest."""
+def check_initial_slope(model, option: str = "--model") -> None:
+    """Refuse an inverse model (desired output -> plant input) whose initial slope is
+    ``p0 <= 0`` (play form :math:`p_0 = a + \\sum_i b_i` of a stop model): it moves the command
+    against the desired output from rest. (Units are checked where the model file is read,
+    :func:`hystcomp.cli._loop.load_loop`.)"""
     from ..errors import ConfigError
 
-    got = (getattr(model, "input_unit", ""), getattr(model, "output_unit", ""))
-    wanted = (plant_output_unit, plant_input_unit)
-    if any(g and g != w for g, w in zip(got, wanted)):
-        raise ConfigError(f"{option}: the inverse must map {wanted[0]} to {wanted[1]}; the "
-                          f"model file gives {got[0] or '?'} to {got[1] or '?'}")
     play = model.to_play() if hasattr(model, "to_play") else model
     p0 = getattr(play, "p0", None)
     if p0 is not None and not p0 > 0:

@@ -134,7 +134,7 @@ def load_loop(model_path: Path, plant_name: str, sample_time: float, seed: int |
     """
     from ..control import InverseFeedforward
     from ..model_io import load_model, read_provenance
-    from ._common import check_feedforward
+    from ._common import check_initial_slope
 
     model = load_model(model_path)
     provenance = read_provenance(model_path)
@@ -153,7 +153,7 @@ def load_loop(model_path: Path, plant_name: str, sample_time: float, seed: int |
                           f"map {wanted[0]} to {wanted[1]}; the file maps {got[0] or '?'} to "
                           f"{got[1] or '?'}")
     if role == "inverse":
-        check_feedforward(model, plant.input_unit, plant.output_unit)
+        check_initial_slope(model)
     feedforward = (InverseFeedforward.from_model(model) if role == "forward"
                    else InverseFeedforward(model))
     quiet = entry.build(sample_time, None, model, False)
