@@ -38,7 +38,7 @@ def _finite(value: Any) -> bool:
 
 def _unbounded_as_none(limit: Any, infinity: float) -> Any:
     """``None`` for an absent limit or the matching infinity (stored as JSON null)."""
-    return None if limit is None or (_finite(limit) is False and limit == infinity) else limit
+    return None if limit is None or (not _finite(limit) and limit == infinity) else limit
 
 
 def save_gains(path: str | os.PathLike, *, kp: float, ki: float, kd: float,
