@@ -66,6 +66,22 @@ def test_defer_while_importing_records_only():
     assert _interrupt.pending() == signal.SIGINT
 
 
+@pytest.mark.parametrize("moment", ["__init__", "close"])
+def test_defer_covers_installing_and_restoring_the_handlers(monkeypatch, moment):
+    """A signal while the watchdog starts or stops (the handler already or still in place)
+    is recorded, not raised out of the import that handlers(defer=True) guards."""
+    original = getattr(_interrupt._Watchdog, moment)
+
+    def signalled(self, *args):
+        original(self, *args)
+        _signal_self(signal.SIGTERM)
+
+    monkeypatch.setattr(_interrupt._Watchdog, moment, signalled)
+    with _interrupt.handlers(defer=True):
+        pass
+    assert _interrupt.pending() == signal.SIGTERM
+
+
 def test_swallowed_interrupt_is_raised_again():
     """An Interrupted that Python reports as unraisable (a ctypes callback, a finaliser) is
     not printed and comes back in the main thread."""

@@ -182,20 +182,20 @@ def handlers(*, defer: bool = False) -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    # with defer, signals are only recorded from before the handler is installed until after
+    # the previous one is back: no moment where the handler raises outside the caller's block
+    _state["deferring"] += defer
     previous = {s: signal.signal(s, _handler) for s in _SIGNALS}
     watchdog = _Watchdog()
     previous_hook = sys.unraisablehook
     sys.unraisablehook = functools.partial(_rearm, previous_hook=previous_hook)
     _installed["count"] += 1
     try:
-        if defer:
-            with deferred(raise_after=False):
-                yield
-        else:
-            yield
+        yield
     finally:
         _installed["count"] -= 1
         watchdog.close()
         sys.unraisablehook = previous_hook
         for s, h in previous.items():
             signal.signal(s, h)
+        _state["deferring"] -= defer
