@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import click
@@ -26,18 +27,27 @@ def _json_number(value: float) -> float | None:
     return v if math.isfinite(v) else None
 
 
-def _identify_on_the_fly(plant_name: str, n_operators: int, path: Path, seed: int) -> Path:
+def _excitation_run(plant_name: str, sample_time: float, seed: int):
+    """The plant and the excitation (``hystcomp excite``'s default) that an inverse identified
+    on the fly is fitted on; sized before any work by the memory check."""
+    from ..experiments import identification_excitation
+    from ._loop import PLANTS
+
+    plant = PLANTS[plant_name].build(sample_time, seed, None, True)
+    return plant, identification_excitation(plant.input_range, plant.sample_time)
+
+
+def _identify_on_the_fly(plant_name: str, plant, excitation, n_operators: int,
+                         path: Path) -> Path:
     """Run ``excite`` + ``identify --model inverse-pi`` in the library and save the model in
     ``path``; returns it."""
-    from ..experiments import identification_excitation, identify_inverse, record
+    from ..experiments import identify_inverse, record
     from ..model_io import save_model
-    from ._loop import PLANTS
     from ._progress import working
 
     click.echo(f"no --model given: identifying an inverse model ({n_operators} stop operators) "
                f"from an excitation run of the {plant_name} plant")
-    plant = PLANTS[plant_name].build(1e-4, seed, None, True)
-    data = record(plant, identification_excitation(plant.input_range, plant.sample_time))
+    data = record(plant, excitation)
     with working(f"fitting inverse-pi ({n_operators} operators, {len(data)} samples)"):
         fit = identify_inverse(data, n_operators=n_operators, solver="seminormal")
     provenance = {"data_file": None, "experiment": data.source, "role": "inverse",
@@ -89,7 +99,7 @@ def tune(plant_name, model_path, method, particles, iterations, seed, disturbanc
     iterations = iterations if iterations is not None else (
         _QUICK_ITERATIONS if quick() else 50)
     cfg = load_config()
-    ic, ts = cfg["identification"], cfg["plant"]["sample_time"]
+    ts = cfg["plant"]["sample_time"]
     samples = round(duration / ts)
     if samples < 10:
         raise click.BadParameter(f"must give at least 10 samples of {ts:g} s; got {duration!r}",
@@ -98,68 +108,84 @@ def tune(plant_name, model_path, method, particles, iterations, seed, disturbanc
                                             f"samples (--particles, --duration)")
     n_ops = n_operators or (_QUICK_OPERATORS if quick() else 2000)
     if model_path is None:
-        excitation = ic["excitation_periods"] / ic["excitation_frequency"] / ts
-        check_memory(fit_bytes(excitation, n_ops), f"identifying an inverse with {n_ops} "
-                     f"operators on {excitation:.0f} samples (--n-operators)")
+        id_plant, excitation = _excitation_run(plant_name, ts, seed=1)
+        check_memory(fit_bytes(excitation.t.size, n_ops), f"identifying an inverse with "
+                     f"{n_ops} operators on {excitation.t.size} samples (--n-operators)")
     else:
         loop = load_loop(model_path, plant_name, ts, seed=1)
     with written:
         model_label = model_path or out_dir / "inverse.json"
         if model_path is None:
-            staged = _identify_on_the_fly(plant_name, n_ops, written.stage(model_label), seed=1)
+            staged = _identify_on_the_fly(plant_name, id_plant, excitation, n_ops,
+                                          written.stage(model_label))
             loop = load_loop(staged, plant_name, ts, seed=1)
-        _tune(loop, plant_name, model_label, method, particles, iterations, seed, disturbance,
-              duration, ts, cfg, written, out_dir)
+        job = _Job(plant_name, method, particles, iterations, seed, disturbance, duration, ts)
+        _tune(loop, job, model_label, cfg, written, out_dir)
     click.echo(f"wrote {', '.join(names)} to {out_dir}")
 
 
-def _tune(loop, plant_name, model_label, method, particles, iterations, seed, disturbance,
-          duration, ts, cfg, written, out_dir) -> None:
+@dataclass(frozen=True)
+class _Job:
+    """The validated options of one ``hystcomp tune`` run."""
+
+    plant_name: str
+    method: str
+    particles: int
+    iterations: int
+    seed: int
+    disturbance: float | None
+    duration: float
+    sample_time: float
+
+
+def _tune(loop, job: _Job, model_label, cfg, written, out_dir) -> None:
     """The swarm run and its three outputs (staged in ``written``)."""
     from ..gains_io import save_gains
     from ..signals import random_interference
     from ..tuning import closed_loop_objective, crossover_pso, evaluate_gains, plot_convergence
     from ..tuning import pso, robust
 
-    reference = default_reference(loop, None, None, 1.0, duration, ts)
-    d = (None if disturbance is None
-         else random_interference(disturbance, ts, reference.t.size * ts, seed=0).values)
+    ts = job.sample_time
+    reference = default_reference(loop, None, None, 1.0, job.duration, ts)
+    d = (None if job.disturbance is None
+         else random_interference(job.disturbance, ts, reference.t.size * ts, seed=0).values)
     hand = tuple(float(g) for g in cfg["pid"]["hand_tuned"])
     bounds = [(lo, hi) for lo, hi in zip(cfg["tuning"]["bounds_low"],
                                          cfg["tuning"]["bounds_high"])]
     template = loop.hybrid(*hand, ts, form=cfg["pid"]["form"])
     objective = closed_loop_objective(loop.plant, template, reference, d)
     hand_cost = evaluate_gains(objective, hand)
-    optimiser = {"crossover-pso": crossover_pso, "pso": pso, "robust": robust}[method]
+    optimiser = {"crossover-pso": crossover_pso, "pso": pso, "robust": robust}[job.method]
     # robust reports once per restart (its default: 5)
-    steps = 5 if method == "robust" else iterations
-    with progress_bar(total=steps, desc=method, unit="it") as bar:
+    steps = 5 if job.method == "robust" else job.iterations
+    with progress_bar(total=steps, desc=job.method, unit="it") as bar:
         def progress(partial):
             raise_if_pending()
             bar.update(1)
             bar.set_postfix(best=f"{partial.fun:.3e}")
 
-        result = optimiser(objective, hand, bounds, n_particles=particles,
-                           max_iter=iterations, seed=seed, callback=progress)
+        result = optimiser(objective, hand, bounds, n_particles=job.particles,
+                           max_iter=job.iterations, seed=job.seed, callback=progress)
     kp, ki, kd = (float(v) for v in result.x)
     iu, ou = loop.plant.input_unit, loop.plant.output_unit
-    click.echo(f"{method} on {plant_name}: {result.nit} iterations, {result.nfev} evaluations; "
-               f"reference {reference.values.min():.4g} to {reference.values.max():.4g} {ou}")
+    click.echo(f"{job.method} on {job.plant_name}: {result.nit} iterations, {result.nfev} "
+               f"evaluations; reference {reference.values.min():.4g} to "
+               f"{reference.values.max():.4g} {ou}")
     click.echo(f"  best gains  Kp = {kp:.6g} {iu}/{ou}, Ki = {ki:.6g} {iu}/({ou} s), "
                f"Kd = {kd:.6g} {iu} s/{ou}")
     click.echo(f"  best cost   MSE = {result.fun:.6g} {ou}^2 (hand-tuned {hand_cost:.6g} {ou}^2)")
     lo, hi = loop.input_range
-    provenance = {"tuner": method, "seed": seed, "particles": particles,
-                  "iterations": iterations, "model": str(model_label),
-                  "best_cost_mse": _json_number(result.fun), "disturbance": disturbance,
-                  "duration": duration}
+    provenance = {"tuner": job.method, "seed": job.seed, "particles": job.particles,
+                  "iterations": job.iterations, "model": str(model_label),
+                  "best_cost_mse": _json_number(result.fun), "disturbance": job.disturbance,
+                  "duration": job.duration}
     save_gains(written.stage(out_dir / "gains.json"), kp=kp, ki=ki, kd=kd, sample_time=ts,
                form=cfg["pid"]["form"], u_min=lo, u_max=hi, input_unit=iu, output_unit=ou,
                provenance=provenance)
     doc = {
-        "plant": plant_name, "method": method, "model": str(model_label),
-        "particles": particles, "iterations": iterations, "seed": seed,
-        "disturbance_amplitude": disturbance, "duration": duration,
+        "plant": job.plant_name, "method": job.method, "model": str(model_label),
+        "particles": job.particles, "iterations": job.iterations, "seed": job.seed,
+        "disturbance_amplitude": job.disturbance, "duration": job.duration,
         "samples": int(reference.t.size), "bounds": [list(b) for b in bounds],
         "hand_gains": list(hand), "hand_cost": _json_number(hand_cost),
         "best_gains": {"kp": kp, "ki": ki, "kd": kd}, "best_cost": _json_number(result.fun),
