@@ -205,6 +205,40 @@ def test_gains_file_drives_the_hybrid_like_the_same_gains_given_as_options(
     assert "--gains needs --controller hybrid" in error_line(capsys)
 
 
+@pytest.mark.parametrize("u_min, u_max", [(0.05, 0.35), (None, 0.35), (0.05, None)])
+def test_gains_file_saturation_limits_the_command_within_the_plant_range(
+        msma_inverse_file, tmp_path, capsys, u_min, u_max):
+    from hystcomp.gains_io import save_gains
+
+    common = ["simulate", "--model", str(msma_inverse_file), "--duration", "1"]
+    wide = save_gains(tmp_path / "wide.json", kp=0.5, ki=300.0, kd=0.0, sample_time=1e-4,
+                      input_unit="T", output_unit="mm")     # unbounded: the plant's 0..0.7 T
+    assert main([*common, "--gains", str(wide), "--out", str(tmp_path / "w")]) == 0
+    u_wide = _check_outputs(tmp_path / "w", 10000)["u"]
+    assert u_wide.min() < 0.04 and u_wide.max() > 0.4       # the reference needs both
+    narrow = save_gains(tmp_path / "narrow.json", kp=0.5, ki=300.0, kd=0.0, sample_time=1e-4,
+                        u_min=u_min, u_max=u_max, input_unit="T", output_unit="mm")
+    assert main([*common, "--gains", str(narrow), "--out", str(tmp_path / "n")]) == 0
+    u = _check_outputs(tmp_path / "n", 10000)["u"]
+    assert u.min() >= (0.0 if u_min is None else u_min) and u.max() <= (
+        0.7 if u_max is None else u_max)
+    for limit, reached in ((u_min, u.min()), (u_max, u.max())):    # a given limit is active
+        assert limit is None or reached == pytest.approx(limit, abs=1e-12)
+    capsys.readouterr()
+
+
+def test_gains_file_saturation_outside_the_plant_range_is_refused(msma_inverse_file, tmp_path,
+                                                                  capsys):
+    from hystcomp.gains_io import save_gains
+
+    gains = save_gains(tmp_path / "g.json", kp=0.5, ki=300.0, kd=0.0, sample_time=1e-4,
+                       u_min=0.8, u_max=1.0, input_unit="T", output_unit="mm")
+    assert main(["simulate", "--model", str(msma_inverse_file), "--gains", str(gains),
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "outside the plant's input range 0 to 0.7" in error_line(capsys)
+    assert not (tmp_path / "o").exists()
+
+
 @pytest.mark.parametrize("command", ["simulate", "tune"])
 def test_simulate_and_tune_refuse_the_same_model_files(command, tmp_path, capsys):
     # a forward model in V -> um is not a model of the MSMA actuator (T -> mm), and a forward

@@ -81,13 +81,28 @@ class Loop:
     def input_range(self) -> tuple[float, float]:
         return tuple(float(v) for v in getattr(self.plant, "input_range", (-np.inf, np.inf)))
 
-    def hybrid(self, kp: float, ki: float, kd: float, sample_time: float, **pid_options):
-        """u = sat(PI^-1[yd] + PID) saturated at the plant's input range."""
+    def hybrid(self, kp: float, ki: float, kd: float, sample_time: float, *,
+               u_range: tuple[float, float] | None = None, **pid_options):
+        """u = sat(PI^-1[yd] + PID) saturated at ``u_range`` (default: the plant's input
+        range)."""
         from ..control import PID, HybridController
 
-        lo, hi = self.input_range
+        lo, hi = self.input_range if u_range is None else u_range
         return HybridController(self.feedforward, PID(kp, ki, kd, sample_time, **pid_options),
                                 u_min=lo, u_max=hi)
+
+    def gains_range(self, gains: dict, path: Path) -> tuple[float, float]:
+        """The saturation of a gains file (``u_min``/``u_max``, null = unbounded) within the
+        plant's input range, which the actuator cannot leave; refused when they do not
+        overlap."""
+        lo, hi = self.input_range
+        lo = lo if gains["u_min"] is None else max(lo, gains["u_min"])
+        hi = hi if gains["u_max"] is None else min(hi, gains["u_max"])
+        if not lo < hi:
+            raise ConfigError(f"--gains {path}: saturation u_min = {gains['u_min']!r}, u_max = "
+                              f"{gains['u_max']!r} lies outside the plant's input range "
+                              f"{self.input_range[0]:g} to {self.input_range[1]:g}")
+        return lo, hi
 
     def check_gains_units(self, gains: dict, path: Path) -> None:
         """Refuse a gains file tuned for other units than the plant's."""

@@ -145,8 +145,8 @@ def _disturbance(spec: float | Path | None, t: np.ndarray, ts: float,
               help="Seed of the interference; seed + 1 seeds the sensor noise.")
 @click.option("--gains", "gains_path", default=None,
               type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              help="Gains file of hystcomp tune (PID gains, form, anti-windup, sample time); "
-                   "replaces --kp/--ki/--kd.")
+              help="Gains file of hystcomp tune (PID gains, form, anti-windup, sample time, "
+                   "saturation within the plant's input range); replaces --kp/--ki/--kd.")
 @click.option("--kp", default=0.3, show_default=True, type=Finite(),
               help="PID Kp [input unit / output unit].")
 @click.option("--ki", default=200.0, show_default=True, type=Finite(),
@@ -200,7 +200,8 @@ def simulate(plant_name, controller_name, model_path, reference_spec, amplitude,
         loop.check_gains_units(gains, gains_path)
         controller = loop.hybrid(gains["kp"], gains["ki"], gains["kd"], ts, form=gains["form"],
                                  anti_windup=gains["anti_windup"],
-                                 tracking_time=gains["tracking_time"])
+                                 tracking_time=gains["tracking_time"],
+                                 u_range=loop.gains_range(gains, gains_path))
         label = f"hybrid (gains of {gains_path})"
     else:
         controller = loop.hybrid(kp, ki, kd, ts)
