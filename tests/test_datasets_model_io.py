@@ -8,7 +8,7 @@ import pytest
 from hystcomp import PIModel, StopPIModel
 from hystcomp.cli.main import main
 from hystcomp.datasets import Dataset, load_csv, load_npz
-from hystcomp.errors import DataFileError, ValidationError
+from hystcomp.errors import DataFileError, SizeLimitError, ValidationError
 from hystcomp.model_io import load_model, read_provenance, save_model
 
 
@@ -70,6 +70,16 @@ def test_dataset_resample_trim_split():
     assert len(a) == 4 and len(b) == 3 and b.t[0] == 2.0
     with pytest.raises(DataFileError, match="strictly increasing"):
         Dataset([0.0, 0.0], [1.0, 1.0], [1.0, 1.0])
+
+
+def test_dataset_resample_refuses_a_grid_over_the_memory_limit(monkeypatch):
+    monkeypatch.setenv("HYSTCOMP_MEMORY_LIMIT", "1M")
+    ds = Dataset([0.0, 1.0], [0.0, 1.0], [0.0, 1.0])
+    assert len(ds.resample(1 / 30_000)) == 30_001          # 30,001 x 32 B < 1 MiB
+    with pytest.raises(SizeLimitError, match=r"Dataset.resample to sample_time 1e-300"):
+        ds.resample(1e-300)
+    with pytest.raises(SizeLimitError, match=r"\(40001 samples\) needs about 1\.22 MiB"):
+        ds.resample(1 / 40_000)                              # 40,001 x 32 B > 1 MiB
 
 
 @pytest.mark.parametrize("model", [

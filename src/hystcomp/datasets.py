@@ -93,7 +93,11 @@ class Dataset:
     def resample(self, sample_time: float) -> "Dataset":
         """Linear interpolation onto ``t[0], t[0] + Ts, ...`` up to ``t[-1]``."""
         ts = as_float(sample_time, "sample_time", "Dataset.resample", low=0.0, low_open=True)
-        n = int(np.floor((self.t[-1] - self.t[0]) / ts + 1e-9)) + 1
+        count = float(np.floor((self.t[-1] - self.t[0]) / ts + 1e-9)) + 1.0
+        # the grid and the two interpolated columns, plus numpy's index temporary
+        check_memory(32.0 * count, f"Dataset.resample to sample_time {ts!r} ({count:.6g} "
+                                   f"samples)")
+        n = int(count)
         if n < 2:
             raise ValidationError(f"sample_time of Dataset.resample must leave at least 2 "
                                   f"samples over {self.t[-1] - self.t[0]!r} {self.time_unit}; "
