@@ -102,7 +102,8 @@ def range_relative(c: np.ndarray, ref: np.ndarray) -> float:
 
 
 # -- the float tolerance ----------------------------------------------------------------------
-def float_bound(model, r, y=None, controller=None, initial=None, pid_state_max=0.0):
+def float_bound(model, r, y=None, controller=None, initial=None, pid_state_max=0.0,
+                input_error=0.0):
     """Per-step bound on |u_float(k) - u(k)|, u(k) the double (exact up to 1e-16) command.
 
     Notation: u = 2^-24, n operators, A = |linear|, c = |offset|, W = sum |w_i|,
@@ -115,8 +116,38 @@ def float_bound(model, r, y=None, controller=None, initial=None, pid_state_max=0
       size u (D + R) per step at most: de(k) <= u (2X + 2R) + (k + 1) u (D + R);
     * sum of n + 2 terms of total magnitude S = A X + W (X + R) + c: (n + 4) u S with the
       rounding of the weights and products, plus A u X through the rounded input, plus W dz.
+    * play form fed by a computed value (the modified PI's dead zones) with error
+      ``input_error`` = d: dz grows by d (the play is 1-Lipschitz in its input) and the linear
+      term by A d.
 
-    Hybrid: e = r - y has error de <= 3u (X + Y); M bounds the terms of v = ff + kp e + I + d
+    Hybrid: :func:`hybrid_bound` of this feedforward bound.
+    """
+    uf = U_FLOAT
+    w = np.abs(model.weights)
+    n, big_w, big_r = model.n_operators, float(w.sum()), float(model.thresholds[-1])
+    lin = abs(model.p0 if isinstance(model, hc.PIModel) else model.linear_weight)
+    k = np.arange(r.size)
+    if isinstance(model, hc.PIModel):
+        z0 = 0.0 if initial is None else float(np.max(np.abs(initial)))
+        x = float(np.max(np.abs(r)))
+        dz = 3 * uf * (x + big_r) + uf * z0 + input_error
+    else:
+        last = 0.0 if initial is None else initial.last_input
+        x = max(float(np.max(np.abs(r))), abs(last))
+        d = float(np.max(np.abs(np.diff(np.concatenate(([last], r))))))
+        dz = uf * (2 * x + 2 * big_r) + (k + 1) * uf * (d + big_r)
+    s = lin * x + big_w * (x + big_r) + abs(model.offset)
+    dff = uf * ((n + 4) * s + lin * x) + big_w * dz + lin * input_error
+    if controller is None:
+        return dff * np.ones(r.size)
+    return hybrid_bound(dff, s, r, y, controller, pid_state_max)
+
+
+def hybrid_bound(dff, s, r, y, controller, pid_state_max):
+    """Per-step bound of the hybrid command from the feedforward's bound ``dff`` (per step or
+    a constant) and the magnitude ``s`` of the feedforward's terms.
+
+    e = r - y has error de <= 3u (X + Y); M bounds the terms of v = ff + kp e + I + d
     and L the limits. One sample's error outside the stored state is at most
     t1 = dff_max + (|kp| + 2 |Kd/Ts|) de + 8u M + u L. The stored state accumulates per sample
     at most q = |Ki Ts| de + 3u (|Ki Ts| E + I_max) (positional: I += Ki Ts e) or
@@ -127,23 +158,8 @@ def float_bound(model, r, y=None, controller=None, initial=None, pid_state_max=0
     crossing within round-off).
     """
     uf = U_FLOAT
-    w = np.abs(model.weights)
-    n, big_w, big_r = model.n_operators, float(w.sum()), float(model.thresholds[-1])
-    lin = abs(model.p0 if isinstance(model, hc.PIModel) else model.linear_weight)
     k = np.arange(r.size)
-    if isinstance(model, hc.PIModel):
-        z0 = 0.0 if initial is None else float(np.max(np.abs(initial)))
-        x = float(np.max(np.abs(r)))
-        dz = 3 * uf * (x + big_r) + uf * z0
-    else:
-        last = 0.0 if initial is None else initial.last_input
-        x = max(float(np.max(np.abs(r))), abs(last))
-        d = float(np.max(np.abs(np.diff(np.concatenate(([last], r))))))
-        dz = uf * (2 * x + 2 * big_r) + (k + 1) * uf * (d + big_r)
-    s = lin * x + big_w * (x + big_r) + abs(model.offset)
-    dff = uf * ((n + 4) * s + lin * x) + big_w * dz
-    if controller is None:
-        return dff * np.ones(r.size)
+    x = float(np.max(np.abs(r)))
     p = controller.pid
     kp, ki_ts, kd_ts = abs(p.kp), abs(p.ki * p.sample_time), abs(p.kd / p.sample_time)
     big_e = x + float(np.max(np.abs(y)))
@@ -365,7 +381,7 @@ def test_literals_round_trip_in_their_precision():
 
 
 def test_registry_is_keyed_by_the_exact_class():
-    assert c_families() == ("PIModel", "StopPIModel")
+    assert {"PIModel", "StopPIModel"} <= set(c_families())
 
     class ModifiedPI(hc.PIModel):
         pass

@@ -14,25 +14,41 @@ def _sha256(path: Path) -> str:
 
 
 def _forward_families() -> tuple[type, ...]:
-    """Classes of forward models: inverted with ``inverse()``, started from ``inverse_state()``."""
-    from ..models import PIModel
+    """Classes of forward models with an explicit inverse: inverted with ``inverse()``,
+    started from ``inverse_state()`` (a GeneralizedPIModel only with equal envelopes)."""
+    from ..models import GeneralizedPIModel, ModifiedPIModel, PIModel
 
-    return (PIModel,)
+    return (PIModel, ModifiedPIModel, GeneralizedPIModel)
+
+
+#: What a model file must hold, for the refusal of the others.
+NEEDED = ("a forward PIModel, ModifiedPIModel or GeneralizedPIModel with equal envelopes "
+          "(inverted analytically) or an inverse model: StopPIModel, ModifiedPIInverse, "
+          "GeneralizedPIInverse (used as it is)")
 
 
 def _inverse(model, path: Path):
-    """``(inverse, initial_state)``: a forward model (a PIModel) is inverted analytically and
-    starts from ``inverse_state()`` (consistent with the model at rest); any other model (a
-    StopPIModel: an inverse identified from data) is the inverse, from its zero state."""
+    """``(inverse, initial_state)``: a forward model of :func:`_forward_families` is inverted
+    analytically and starts from ``inverse_state()`` (consistent with the model at rest); an
+    inverse model of a family with a C emitter (a StopPIModel identified from data, a
+    ModifiedPIInverse, a GeneralizedPIInverse) is the inverse, from its zero state. Any other
+    model (KP, Preisach, different GPI envelopes: inverted by bisection) is refused."""
     from ..errors import InversionError
+    from ..export import c_families
 
+    name = type(model).__name__
     if type(model) in _forward_families():
-        try:
-            return model.inverse(), model.inverse_state()
-        except InversionError as exc:
-            raise InversionError(f"{path}: export needs a model with an explicit inverse; "
-                                 f"{exc}") from None
-    return model, None
+        if getattr(model, "equal_envelopes", True):
+            try:
+                return model.inverse(), model.inverse_state()
+            except InversionError as exc:
+                raise InversionError(f"{path}: export needs a model with an explicit inverse; "
+                                     f"{exc}") from None
+        name += " with different loading and unloading envelopes"
+    elif name in c_families():
+        return model, None
+    raise InversionError(f"{path}: export needs a model with an explicit inverse, {NEEDED}; "
+                         f"got {name}, whose inverse is numerical (bisection) or absent")
 
 
 def _controller(inverse, gains_path: Path | None):
@@ -77,8 +93,10 @@ def _controller(inverse, gains_path: Path | None):
 def export(model_path, gains_path, lang, precision, name, out_dir) -> None:
     """Export a compensator as portable C99: header + source, state struct, init/reset/step.
 
-    A forward PI model file is inverted analytically; an inverse PI model (stop form,
-    hystcomp identify --model inverse-pi) is used as it is.
+    A forward PI, modified PI or generalized PI (equal envelopes) model file is inverted
+    analytically; an inverse model (stop-form PI from hystcomp identify --model inverse-pi,
+    ModifiedPIInverse, GeneralizedPIInverse) is used as it is. Families whose inverse is
+    numerical (KP, Preisach, different GPI envelopes) are refused.
     """
     from ..errors import ValidationError
     from ..export import to_c

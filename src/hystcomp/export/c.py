@@ -12,8 +12,9 @@ it into ``<name>.h`` / ``<name>.c``:
 * ``<name>_step(s, reference, measurement)``: one sample, the arithmetic and order of operations
   of :func:`hystcomp._kernels.control.pid_step` (hybrid) or of the feedforward alone.
 
-No dynamic allocation, no library call (``min``/``max``/saturation are ternaries; ``math.h``
-is included only for ``INFINITY`` when a saturation limit is infinite).
+No dynamic allocation, no libm call (``min``/``max``/saturation are ternaries; ``math.h``
+is included only for ``INFINITY`` when a saturation limit is infinite; a family that needs a
+transcendental function emits its own, see :mod:`hystcomp.export.c_math`).
 """
 
 from __future__ import annotations
@@ -71,20 +72,22 @@ class StateField:
 
 @dataclass(frozen=True)
 class Operations:
-    """Floating-point operations of one step: add/sub, mul, compare (min, max, tests)."""
+    """Floating-point operations of one step: add/sub (and negation), mul, div, compare (min,
+    max, tests). A data-dependent branch counts its longer path."""
 
     add: int = 0
     mul: int = 0
     compare: int = 0
+    div: int = 0
 
     def __add__(self, other: "Operations") -> "Operations":
         return Operations(self.add + other.add, self.mul + other.mul,
-                          self.compare + other.compare)
+                          self.compare + other.compare, self.div + other.div)
 
     @property
     def total(self) -> int:
         """All counted operations."""
-        return self.add + self.mul + self.compare
+        return self.add + self.mul + self.compare + self.div
 
 
 @dataclass(frozen=True)
@@ -108,7 +111,9 @@ class FamilyCode:
         ``${P}min(a, b)`` / ``${P}max(a, b)``, and must assign the output to ``ff`` (declared
         by the core). They run in their own block, so locals are free.
     operations : Operations
-        Count of the operations in ``body`` for one step.
+        Count of the operations in ``body`` (and the functions it calls) for one step.
+    includes : tuple of str
+        Standard headers the functions need (e.g. ``"stdint.h"``), none by default.
     """
 
     equation: str
@@ -117,6 +122,7 @@ class FamilyCode:
     functions: str
     body: str
     operations: Operations
+    includes: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -195,7 +201,7 @@ class Footprint:
         o = self.operations
         return (f"state {self.state_bytes} bytes ({self.state_values} {self.precision}), "
                 f"constants {self.constant_bytes} bytes, per step {o.total} floating-point "
-                f"operations ({o.add} add/sub, {o.mul} mul, {o.compare} compare)")
+                f"operations ({o.add} add/sub, {o.mul} mul, {o.div} div, {o.compare} compare)")
 
 
 @dataclass(frozen=True)
@@ -491,7 +497,7 @@ void {p}reset({p}state *s);
     helpers.append(Template(fam.functions).substitute(P=p, real=f"{p}real"))
     body = Template(fam.body).substitute(P=p, real=f"{p}real")
     tail = Template(tail).substitute(P=p, real=f"{p}real")
-    includes = f'#include "{name}.h"\n'
+    includes = f'#include "{name}.h"\n' + "".join(f"#include <{h}>\n" for h in fam.includes)
     if pid is not None and (math.isinf(pid.u_min) or math.isinf(pid.u_max)):
         includes += "#include <math.h> /* INFINITY only; no libm function is called */\n"
     source = f"""{banner}
