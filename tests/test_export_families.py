@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import re
 import subprocess
+from decimal import Decimal, localcontext
 
 import numpy as np
 import pytest
@@ -165,12 +166,29 @@ def atanh_grid(precision: str) -> np.ndarray:
     return t[np.abs(t) < 1].astype(np.float64)
 
 
+def exact_atanh(v: float) -> Decimal:
+    """atanh in 60-digit decimal arithmetic: the odd Taylor series below 0.1, else
+    ln((1 + v)/(1 - v))/2 (the float v is exact in Decimal)."""
+    with localcontext() as ctx:
+        ctx.prec = 60
+        d = Decimal(v)
+        if abs(v) >= 0.1:
+            return ((1 + d) / (1 - d)).ln() / 2
+        total, power, j = Decimal(0), d, 0
+        while power != 0 and abs(power) >= abs(d) * Decimal(10) ** -45:
+            total += power / (2 * j + 1)
+            power *= d * d
+            j += 1
+        return total
+
+
 @needs_cc
 @pytest.mark.parametrize("precision,ulps", [("double", 4.0), ("float", 2.0)])
 def test_atanh_agrees_with_python_math_on_a_dense_grid(precision, ulps, tmp_path):
     """double: within 4 ulp of glibc's atanh (Python's math.atanh, which the Python step
-    uses; each of the two is about 1-2 ulp from the true value); float: within 2 float ulp
-    of math.atanh of the same float argument (the double value is the true one to 1e-16)."""
+    uses) on the whole grid, and within 2 ulp of the true value (:func:`exact_atanh`) on a
+    sample of it; float: within 2 float ulp of math.atanh of the same float argument (the
+    double value is the true one to 1e-16)."""
     export = to_c(feedforward(generalized_pi(3)), precision=precision)
     folder = export.write(tmp_path / precision)
     (folder / "atanh.c").write_text(_ATANH_DRIVER)  # includes the source: its static atanh
@@ -185,6 +203,11 @@ def test_atanh_agrees_with_python_math_on_a_dense_grid(precision, ulps, tmp_path
     ftype = np.float64 if precision == "double" else np.float32
     ulp = np.spacing(np.abs(ref).astype(ftype)).astype(np.float64)
     assert np.all(np.abs(got - ref) <= ulps * ulp)
+    if precision == "double":
+        pick = np.concatenate([np.arange(0, t.size, 250), np.flatnonzero(np.abs(t) > 1 - 1e-9)])
+        true = [exact_atanh(v) for v in t[pick].tolist()]
+        err = [abs(Decimal(g) - e) for g, e in zip(got[pick].tolist(), true)]
+        assert all(e <= 2 * Decimal(float(q)) for e, q in zip(err, ulp[pick]))
     assert np.array_equal(np.signbit(got), np.signbit(t))  # odd, -0 stays -0
     assert np.all(got[t == 0.0] == 0.0)
     # near 1: atanh(1 - eps/2) = ln(2/(eps/2) - 1)/2 (hand value, exact to the rounding)

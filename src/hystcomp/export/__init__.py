@@ -2,7 +2,9 @@
 
 :func:`to_c` writes a C99 header/source pair of an :class:`~hystcomp.control.InverseFeedforward`
 or a :class:`~hystcomp.control.HybridController`. Model families plug in through
-:func:`~hystcomp.export.c.register_c_family` (the PI play form and the stop form are built in).
+:func:`~hystcomp.export.c.register_c_family`; built in: the PI play form, the stop form, the
+modified PI inverse and the generalized PI inverse (equal envelopes; its atanh is generated
+without libm, :mod:`hystcomp.export.c_math`).
 """
 
 from __future__ import annotations
@@ -42,17 +44,20 @@ def to_c(controller: InverseFeedforward | HybridController, *, precision: str = 
         input_unit, output_unit``).
     precision : {"double", "float"}
         The C floating type of parameters, state and arithmetic. ``double`` agrees with the
-        Python ``step()`` to round-off of the weighted operator sum; for ``float`` see the
-        tolerance derived in ``tests/test_export.py`` (:func:`float_bound` there).
+        Python ``step()`` to round-off of the weighted operator sum (and, for the generalized
+        PI inverse, of atanh: < 2 ulp); for ``float`` see the tolerances derived in
+        ``tests/test_export.py`` (:func:`float_bound` there) and
+        ``tests/test_export_families.py``.
     name : str
         Prefix of every generated identifier and the file names (a C identifier).
     provenance : mapping, optional
         Extra ``key: value`` lines for the comment block (model file, its sha256, ...).
     initial_state : optional
         The inverse model's initial state in the model's own form (a play state vector for a
-        :class:`~hystcomp.models.PIModel`, a :class:`~hystcomp.operators.StopState` for a
-        :class:`~hystcomp.models.StopPIModel`), e.g. ``model.inverse_state()`` for the
-        analytical inverse of a model with an offset. Default: the feedforward's
+        :class:`~hystcomp.models.PIModel`, :class:`~hystcomp.models.ModifiedPIInverse` or
+        :class:`~hystcomp.models.GeneralizedPIInverse`, a
+        :class:`~hystcomp.operators.StopState` for a :class:`~hystcomp.models.StopPIModel`),
+        e.g. ``model.inverse_state()`` for the analytical inverse of a model with an offset. Default: the feedforward's
         ``initial_state`` attribute if it has one, else the zero state.
 
     Returns

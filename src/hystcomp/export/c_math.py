@@ -111,8 +111,11 @@ static $real ${{P}}log($real x)
     return ($real)k * {lit(head)} - ((h - (s * (h + r) + ($real)k * {lit(tail)})) - f);
 }}
 
-/* atanh(t) for |t| < 1 (no libm): a + a z Q(z) for a = |t| <= 3 - 2 sqrt 2, else
-   (log n - log d + en / n - ed / d) / 2 with n + en = 1 + a, d + ed = 1 - a exactly */
+/* atanh(t) for |t| < 1, generated instead of calling libm: nothing to link, and the
+   arithmetic stays in {ctx.precision} (a single-precision FPU never falls back to software
+   double); within 2 ulp of the true value (tests/test_export_families.py).
+   a + a z Q(z) for a = |t| <= 3 - 2 sqrt 2, else (log n - log d + en / n - ed / d) / 2 with
+   n + en = 1 + a, d + ed = 1 - a exactly */
 static $real ${{P}}atanh($real t)
 {{
     const $real a = t < {lit(0.0)} ? -t : t;
