@@ -8,6 +8,7 @@ from), and its libm-free atanh must agree with Python's ``math.atanh`` on a dens
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import subprocess
@@ -77,6 +78,13 @@ def feedforward(model) -> hc.InverseFeedforward:
 
 
 MODELS = {"ModifiedPIInverse": modified_pi, "GeneralizedPIInverse": generalized_pi}
+
+
+@functools.lru_cache(maxsize=None)
+def family_case(family: str):
+    """``(model, x, reference, measurement)`` of a family (built once; not to be modified)."""
+    model = MODELS[family]()
+    return (model, *family_sequences(model))
 
 
 # -- float bounds -----------------------------------------------------------------------------
@@ -228,8 +236,7 @@ def test_series_terms_from_the_truncation_bound():
 @needs_cc
 @pytest.mark.parametrize("family", list(MODELS))
 def test_feedforward_double_equals_python_and_inverts_the_model(family, tmp_path):
-    model = MODELS[family]()
-    x, ref, meas = family_sequences(model)
+    model, x, ref, meas = family_case(family)
     ff = feedforward(model)
     assert type(ff.inverse_model).__name__ == family
     export = to_c(ff)
@@ -287,8 +294,7 @@ def family_hybrid(family, form, anti_windup, tracking_time, x):
 @pytest.mark.parametrize("form,anti_windup,tracking_time", HYBRIDS)
 def test_hybrid_double_equals_python_with_saturation(family, form, anti_windup, tracking_time,
                                                      tmp_path):
-    model = MODELS[family]()
-    x, ref, meas = family_sequences(model)
+    model, x, ref, meas = family_case(family)
     ctrl = family_hybrid(family, form, anti_windup, tracking_time, x)
     u_py = run_python(ctrl, ref, meas)
     assert np.sum(u_py == ctrl.u_min) > 2000 and np.sum(u_py == ctrl.u_max) > 2000
@@ -300,8 +306,7 @@ def test_hybrid_double_equals_python_with_saturation(family, form, anti_windup, 
 @needs_cc
 @pytest.mark.parametrize("family", list(MODELS))
 def test_feedforward_float_within_derived_bound(family, tmp_path):
-    model = MODELS[family]()
-    x, ref, meas = family_sequences(model)
+    model, x, ref, meas = family_case(family)
     ff = feedforward(model)
     u_c = run_c(build(to_c(ff, precision="float"), tmp_path), ref, meas)
     u_py = run_python(ff, ref, meas)
@@ -313,8 +318,7 @@ def test_feedforward_float_within_derived_bound(family, tmp_path):
 @needs_cc
 @pytest.mark.parametrize("family", list(MODELS))
 def test_hybrid_float_within_derived_bound(family, tmp_path):
-    model = MODELS[family]()
-    x, ref, meas = family_sequences(model)
+    model, x, ref, meas = family_case(family)
     ctrl = family_hybrid(family, "positional", "back-calculation", None, x)
     ctrl.reset()
     u_py, state_max = np.empty(ref.size), 0.0
