@@ -57,8 +57,9 @@ def to_c(controller: InverseFeedforward | HybridController, *, precision: str = 
         :class:`~hystcomp.models.PIModel`, :class:`~hystcomp.models.ModifiedPIInverse` or
         :class:`~hystcomp.models.GeneralizedPIInverse`, a
         :class:`~hystcomp.operators.StopState` for a :class:`~hystcomp.models.StopPIModel`),
-        e.g. ``model.inverse_state()`` for the analytical inverse of a model with an offset. Default: the feedforward's
-        ``initial_state`` attribute if it has one, else the zero state.
+        e.g. ``model.inverse_state()`` for the analytical inverse of a model with an offset.
+        Default: the feedforward's ``initial_state`` attribute if it has one, else the zero
+        state.
 
     Returns
     -------
