@@ -184,8 +184,11 @@ def emit_generalized_pi_inverse(model: GeneralizedPIInverse, initial_state,
                        f"F_r_i[y] + c with {m.n_operators} plays, p0 = {m.p0!r}, "
                        f"c = {m.offset!r}, gamma^-1(w) = (atanh((w - a3)/a0) - a2)/a1, "
                        f"(a0, a1, a2, a3) = ({a0!r}, {a1!r}, {a2!r}, {a3!r}), clip to "
-                       f"[{low!r}, {high!r}]; atanh is computed here without libm "
-                       f"(bit-level log reduction and a series, < 2 ulp)",
+                       f"[{low!r}, {high!r}]"
+                       + ("; float: t also held within 1 - 2^-24 of +-1" if ctx.precision ==
+                          "float" else "")
+                       + "; atanh is computed here without libm (bit-level log reduction and "
+                         "a series, < 2 ulp)",
         functions=code.functions + "\n" + atanh, body=body, includes=includes,
         operations=code.operations + ops + atanh_ops)
 
