@@ -146,31 +146,41 @@ def saturated(inner_step):
 
 
 # -- linear dynamics and composition ------------------------------------------------------------
-@nb.njit(cache=True)
-def lti_step(v, a, b, c, d, s):
-    """Discrete SISO state space, output at the end of the sample: s <- A s + B v; y = C s + D v.
+@nb.njit(cache=True, inline="always")
+def lti_step(v, a, b, c, d, s, o):
+    """Discrete SISO state space, output at the end of the sample: x <- A x + B v; y = C x + D v,
+    with the state ``x = s[o:o + order]`` (an offset, not a slice: no array view per call).
 
-    Orders 0, 1 and 2 (all the built-in dynamics) update without allocating.
+    Orders 0, 1 and 2 (all the built-in dynamics) update without allocating; inlined into the
+    composed plant step, so a sample costs the arithmetic only.
     """
     m = b.size
     if m == 0:
         return d * v
     if m == 1:
-        s[0] = a[0, 0] * s[0] + b[0] * v
-        return c[0] * s[0] + d * v
+        s[o] = a[0, 0] * s[o] + b[0] * v
+        return c[0] * s[o] + d * v
     if m == 2:
-        s0 = a[0, 0] * s[0] + a[0, 1] * s[1] + b[0] * v
-        s1 = a[1, 0] * s[0] + a[1, 1] * s[1] + b[1] * v
-        s[0] = s0
-        s[1] = s1
+        s0 = a[0, 0] * s[o] + a[0, 1] * s[o + 1] + b[0] * v
+        s1 = a[1, 0] * s[o] + a[1, 1] * s[o + 1] + b[1] * v
+        s[o] = s0
+        s[o + 1] = s1
         return c[0] * s0 + c[1] * s1 + d * v
+    return _lti_general(v, a, b, c, d, s, o)
+
+
+@nb.njit(cache=True)
+def _lti_general(v, a, b, c, d, s, o):
+    """:func:`lti_step` of any order (kept out of line: its allocation would slow the inlined
+    orders 0-2)."""
+    m = b.size
     new = b * v
     for i in range(m):
         for j in range(m):
-            new[i] += a[i, j] * s[j]
+            new[i] += a[i, j] * s[o + j]
     y = d * v
     for i in range(m):
-        s[i] = new[i]
+        s[o + i] = new[i]
         y += c[i] * new[i]
     return y
 
@@ -188,9 +198,8 @@ def hammerstein(inner_step):
     @nb.njit(cache=False)
     def hammerstein_step(u, params, state):
         low, high, inner_params, n_inner, a1, b1, c1, d1, a2, b2, c2, d2 = params
-        m1 = b1.size
-        v = lti_step(saturate(u, low, high), a1, b1, c1, d1, state[n_inner:n_inner + m1])
+        v = lti_step(saturate(u, low, high), a1, b1, c1, d1, state, n_inner)
         x = inner_step(v, inner_params, state[:n_inner])
-        return lti_step(x, a2, b2, c2, d2, state[n_inner + m1:])
+        return lti_step(x, a2, b2, c2, d2, state, n_inner + b1.size)
 
     return hammerstein_step
