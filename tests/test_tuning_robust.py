@@ -92,3 +92,20 @@ def test_reduced_msma_problem_beats_hand_tuning():
     assert res.fun <= hand
     low, high = np.array(prob.bounds).T
     assert np.all(res.x >= low) and np.all(res.x <= high)
+
+
+def test_restarts_alternate_log_warped_and_linear_maps():
+    # Ki-like bounds [0, 1000]: a uniform swarm in the log-warped cube has its median near
+    # 1000 (10^2 - 1) / 9999 = 9.9, in the linear cube near 500
+    seen = []
+
+    def f(x):
+        seen.append(np.array(x[:, 0]))
+        return np.zeros(x.shape[0])
+
+    robust(f, None, [(0.0, 1000.0)], n_particles=400, max_iter=0, restarts=3,
+           polish_evals=0, seed=0)
+    medians = [float(np.median(batch)) for batch in seen]
+    assert len(medians) == 3
+    assert 5.0 < medians[0] < 20.0 and 5.0 < medians[2] < 20.0
+    assert 450.0 < medians[1] < 550.0

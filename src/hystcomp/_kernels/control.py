@@ -39,7 +39,7 @@ PID_NFIXED = 6
 PID_NSTATE = 3
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def pid_core(e, ff, theta, fixed, s):
     """One PID sample on the error ``e``; returns the saturated total command sat(ff + u_PID).
 
@@ -90,7 +90,7 @@ def pid_step(r, y, params, state):
     return pid_core(r - y, 0.0, theta, fixed, state)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def playback_step(r, y, params, state):
     """Replay a precomputed command: ``u(k) = signal[k]``; ``params = (theta, signal)``.
 

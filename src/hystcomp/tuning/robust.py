@@ -1,4 +1,5 @@
-"""A robust global tuner: restarted PSO over the whole (log-warped) bounds, then a local polish."""
+"""A robust global tuner: restarted PSO over the whole bounds (log-warped and linear restarts in
+turn), then a local polish."""
 
 from __future__ import annotations
 
@@ -49,21 +50,40 @@ def _warp(low: np.ndarray, high: np.ndarray, decades: float):
     return to_x, to_s
 
 
+def _linear(low: np.ndarray, high: np.ndarray):
+    """``(to_x, to_s)`` of the linear map ``x = low + (high - low) s`` of the unit cube."""
+    width = high - low
+
+    def to_x(s: np.ndarray) -> np.ndarray:
+        return low + width * np.clip(s, 0.0, 1.0)
+
+    def to_s(x: np.ndarray) -> np.ndarray:
+        return np.clip((np.asarray(x, dtype=np.float64) - low) / width, 0.0, 1.0)
+
+    return to_x, to_s
+
+
 def robust(objective: Objective, x0: Any, bounds: Any, n_particles: int = 8,
            max_iter: int = 50, *, restarts: int = 5, decades: float = 4.0,
            polish_evals: int = 150, seed: int | np.random.Generator | None = None,
            callback: Callable[[TuningResult], Any] | None = None) -> TuningResult:
     """Minimise ``objective`` over the whole bounds: restarted PSO, then Nelder-Mead.
 
-    1. The search runs in the unit cube ``s in [0, 1]^d`` mapped to the bounds, log-warped in
-       the dimensions whose bounds span decades (see :func:`_warp`; e.g. Ki in [0, 2000] and
-       Kd in [0, 2e-3]), so small gains are sampled as densely as large ones.
+    1. Each restart searches the unit cube ``s in [0, 1]^d`` mapped to the bounds. Restarts
+       0, 2, 4, ... use the log-warped map in the dimensions whose bounds span decades (see
+       :func:`_warp`; e.g. Ki in [0, 2000] and Kd in [0, 2e-3]), so small gains are sampled
+       as densely as large ones; restarts 1, 3, ... use the linear map
+       ``x = low + (high - low) s``, which samples the top decade (where the MSMA's best gains
+       lie: Kp at its bound, Ki about 1000-1800) ten times more densely.
     2. ``restarts`` independent classical PSO runs (:func:`~hystcomp.tuning.pso`, ``N``
        particles, ``max_iter`` iterations each), every swarm uniform over the whole cube (no
        start point), from independent streams of ``seed``.
     3. A bounded Nelder-Mead polish (:func:`scipy.optimize.minimize`, at most
        ``polish_evals`` evaluations) from the best of the restarts' best positions and
-       ``x0``; its result is kept when it is better.
+       ``x0``, in the map of the restart that found it; its result is kept when it is better.
+
+    Budget: ``restarts * N * (max_iter + 1) + 1 + polish_evals`` evaluations at most (2191
+    with the defaults, 3.6 times the paper's crossover PSO).
 
     Parameters
     ----------
@@ -106,34 +126,39 @@ def robust(objective: Objective, x0: Any, bounds: Any, n_particles: int = 8,
     decades = as_float(decades, "decades", owner, low=0.0, low_open=True)
     if not callable(objective):
         raise TypeError(f"objective of {owner} must be callable; got {type(objective).__name__}")
-    to_x, to_s = _warp(low, high, decades)
+    maps = (_warp(low, high, decades), _linear(low, high))
     nfev = [0]
 
-    def cube_objective(s: np.ndarray) -> np.ndarray:
-        nfev[0] += s.shape[0]
-        costs = np.asarray(objective(to_x(s)), dtype=np.float64)
-        return np.where(np.isnan(costs), np.inf, costs)
+    def on_cube(to_x):
+        def cube_objective(s: np.ndarray) -> np.ndarray:
+            nfev[0] += s.shape[0]
+            costs = np.asarray(objective(to_x(s)), dtype=np.float64)
+            return np.where(np.isnan(costs), np.inf, costs)
+
+        return cube_objective
 
     unit = [(0.0, 1.0)] * low.size
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     best_hist: list[float] = []
     mean_hist: list[float] = []
     runs = []
-    for child in rng.spawn(restarts):
-        res = pso(cube_objective, None, unit, n_particles, max_iter, seed=child)
-        runs.append(res)
+    for i, child in enumerate(rng.spawn(restarts)):
+        to_x = maps[i % 2][0]
+        res = pso(on_cube(to_x), None, unit, n_particles, max_iter, seed=child)
+        runs.append((res, maps[i % 2]))
         best_hist.extend(res.best_history.tolist())
         mean_hist.extend(res.mean_history.tolist())
         if callback is not None:
             callback(_mapped(res, to_x))
-    s_best = min(runs, key=lambda r: r.fun).x
-    f_best = min(r.fun for r in runs)
+    best_run, (to_x, to_s) = min(runs, key=lambda run: run[0].fun)
+    s_best, f_best = best_run.x, best_run.fun
+    cube_objective = on_cube(to_x)
     if x0 is not None:
         x0 = np.clip(np.asarray(x0, dtype=np.float64), low, high)
         f0 = float(cube_objective(to_s(x0)[None, :])[0])
         if f0 < f_best:
             s_best, f_best = to_s(x0), f0
-    message = f"{restarts} restarts of {max_iter} iterations"
+    message = f"{restarts} restarts of {max_iter} iterations (log-warped and linear in turn)"
     if polish_evals and np.isfinite(f_best):
         opt = minimize(lambda s: float(cube_objective(s[None, :])[0]), s_best,
                        method="Nelder-Mead", bounds=unit,
@@ -145,10 +170,10 @@ def robust(objective: Objective, x0: Any, bounds: Any, n_particles: int = 8,
     best_hist.append(f_best)
     mean_hist.append(np.nan)
     best = np.minimum.accumulate(np.array(best_hist))
-    last = runs[-1]
+    last, (last_to_x, _) = runs[-1]
     return TuningResult(x=to_x(s_best), fun=float(f_best), nit=best.size - 1, nfev=nfev[0],
                         best_history=best, mean_history=np.array(mean_hist),
-                        positions=to_x(last.positions), costs=last.costs.copy(),
+                        positions=last_to_x(last.positions), costs=last.costs.copy(),
                         method="robust", success=bool(np.isfinite(f_best)), message=message)
 
 
