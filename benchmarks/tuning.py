@@ -13,10 +13,18 @@ actuator with an identified 2000-operator inverse and the 0.02 mm random interfe
    take many minutes: we time ``--python-evals`` particle evaluations, check they give the
    same costs as the batched objective, and extrapolate to the search's ``nfev``;
 3. the ratio;
-4. the search's wall time per particle-sample (``time / (nfev * N)``, the rows run in
-   ``os.cpu_count()`` threads) against the plant's own ``simulate`` time per sample, and the
-   same search through an objective that calls ``simulate_batch`` on every evaluation
-   (re-checking the inputs and recomputing the feedforward each time) as the baseline.
+4. the search's cost per particle-sample (``time / (nfev * N)``) against the plant's own
+   ``simulate`` cost per sample (target <= 1.2x), in CPU time (``time.process_time``, all
+   threads: it does not grow with the machine's load as wall time does) and in wall time
+   (the rows run in ``os.cpu_count()`` threads), and the same search through an objective
+   that calls ``simulate_batch`` on every evaluation (re-checking the inputs and recomputing
+   the feedforward each time) as the baseline;
+5. where the time of one particle-sample goes, CPU time: the plant kernel alone, the
+   compiled closed loop (plant + feedforward replay + PID/saturation + the MSE) on one
+   thread, and one objective call (+ noise draw, thread-pool hand-off, Python).
+
+Targets: crossover PSO <= 1.0 s warm (wall, 2 idle cores; on a loaded machine compare the CPU
+time / 2) and <= 1.2x the plant's cost per sample.
 
 Run: ``PYTHONPATH=src python benchmarks/tuning.py [--repeat 3] [--python-evals 4]``.
 """
@@ -31,9 +39,12 @@ import time
 
 import numpy as np
 
+from hystcomp._kernels import control as _kc
+from hystcomp._kernels.plants import simulate_kernel
+from hystcomp.contract import loop_kernel
+from hystcomp.reproduce.tuning_problem import msma_tuning_problem
 from hystcomp.simulate import simulate, simulate_batch
 from hystcomp.tuning import crossover_pso, pso
-from hystcomp.reproduce.tuning_problem import msma_tuning_problem
 
 
 def main() -> None:
@@ -51,23 +62,32 @@ def main() -> None:
           f"(setup incl. identification and compilation {time.perf_counter() - t0:.1f} s)")
     print("setting: N = 8 particles, 50 iterations")
 
-    results = {}
+    results, cpu = {}, {}
     for name, method in (("crossover-pso", crossover_pso), ("pso", pso)):
         method(prob.objective, prob.hand_gains, prob.bounds, max_iter=1, seed=0)  # warm-up
-        times = []
+        times, cpus = [], []
         for _ in range(args.repeat):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             res = method(prob.objective, prob.hand_gains, prob.bounds, seed=0)
             times.append(time.perf_counter() - t)
+            cpus.append(time.process_time() - c)
         results[name] = (statistics.median(times), res)
-        print(f"{name:14s} batched compiled: {statistics.median(times):6.2f} s (median of "
-              f"{args.repeat}), nfev = {res.nfev}, best MSE {res.fun:.4e} mm^2 at "
+        cpu[name] = statistics.median(cpus)
+        print(f"{name:14s} batched compiled: {statistics.median(times):6.2f} s wall, "
+              f"{cpu[name]:6.2f} s CPU (median of {args.repeat}; target crossover-pso <= 1.0 s "
+              f"wall on 2 idle cores), nfev = {res.nfev}, best MSE {res.fun:.4e} mm^2 at "
               f"{np.array2string(res.x, precision=4)}")
 
     # cost per particle-sample against the plant alone, and against re-preparing per evaluation
     n_eval = results["crossover-pso"][1].nfev
     u = np.full(n, 0.3)
     t_plant = statistics.median(_timed(lambda: prob.plant.simulate(u)) for _ in range(5)) / n
+    c_plant = statistics.median(_cpu(lambda: prob.plant.simulate(u)) for _ in range(5)) / n
+    c_per = cpu["crossover-pso"] / (n_eval * n)
+    print(f"CPU time: plant simulate alone {c_plant * 1e6:.3f} us per sample; crossover-pso "
+          f"search {c_per * 1e6:.3f} us per particle-sample ({c_per / c_plant:.2f}x the plant, "
+          "target <= 1.2x)")
+    _breakdown(prob, u, c_plant)
 
     def unprepared(positions):
         prob.plant.rng.bit_generator.state = prob.objective.noise_state
@@ -80,8 +100,8 @@ def main() -> None:
                               for _ in range(args.repeat))
     t_new = results["crossover-pso"][0]
     per = t_new / (n_eval * n)
-    print(f"plant simulate alone: {t_plant * 1e6:.3f} us per sample; crossover-pso search "
-          f"{per * 1e6:.3f} us per particle-sample ({per / t_plant:.2f}x the plant, "
+    print(f"wall time: plant simulate alone {t_plant * 1e6:.3f} us per sample; crossover-pso "
+          f"search {per * 1e6:.3f} us per particle-sample ({per / t_plant:.2f}x the plant, "
           f"{os.cpu_count()} threads)")
     print(f"crossover-pso with simulate_batch per evaluation (baseline): {t_old:6.2f} s; "
           f"prepared objective {t_new:6.2f} s ({t_old / t_new:.1f}x faster)")
@@ -110,6 +130,46 @@ def _timed(fn) -> float:
     t = time.perf_counter()
     fn()
     return time.perf_counter() - t
+
+
+def _cpu(fn) -> float:
+    t = time.process_time()
+    fn()
+    return time.process_time() - t
+
+
+def _breakdown(prob, u, c_plant: float, m: int = 8) -> None:
+    """CPU time per particle-sample of the pieces of one evaluation of ``m`` rows."""
+    r = np.ascontiguousarray(prob.reference.values)
+    n = r.size
+    pk = prob.plant.kernel()
+    ck = loop_kernel(prob.template, r, tuned=True)
+    theta = np.tile(np.asarray(prob.hand_gains, dtype=np.float64), (m, 1))
+    zeros = np.zeros(n)
+    d_out = np.ascontiguousarray(prob.disturbance.values)
+    y = np.empty(n)
+    mse, done = np.empty(m), np.empty(m, dtype=np.int64)
+
+    def plant_kernel():
+        simulate_kernel(pk.step, pk.params, pk.fresh_state(), u, y)
+
+    def loop_one_thread():
+        _kc.batch_run(pk.step, pk.params, np.repeat(pk.initial_state[None, :], m, axis=0),
+                      ck.step, ck.params[1], theta,
+                      np.repeat(ck.initial_state[None, :], m, axis=0), r, zeros, d_out, zeros,
+                      float(r[0]), 1e6, 0, mse, done, np.empty((1, n)), np.empty((1, n)), False)
+
+    rows = [("plant kernel alone (no noise draw)", plant_kernel, n),
+            ("compiled closed loop, 1 thread (+ ff replay, PID/sat, MSE)", loop_one_thread,
+             m * n),
+            ("objective call (+ noise draw, pool hand-off, Python)",
+             lambda: prob.objective(theta), m * n)]
+    print(f"where a particle-sample goes (CPU, {m} rows, median of 5; plant simulate "
+          f"{c_plant * 1e6:.3f} us = 1.00x):")
+    for label, fn, count in rows:
+        fn()
+        per = statistics.median(_cpu(fn) for _ in range(5)) / count
+        print(f"  {label:60s} {per * 1e6:7.3f} us ({per / c_plant:.2f}x)")
 
 
 if __name__ == "__main__":
