@@ -10,6 +10,10 @@ per-step loop over the same KP recursion (numpy vectorised over the hysterons); 
 Preisach kernels (370 hysterons) against the previous kernels (commit 1f76601: scalar loops,
 four fixed partial sums for KP, branches for Preisach; copied below), interleaved in the same
 run; a Bouc-Wen plant and a single ``plant.step()`` from Python.
+
+Times are CPU times (``time.process_time``; single-threaded code, so they do not grow with the
+machine's load as wall times do). Target: the KP and Preisach kernels >= 4 M samples/s for the
+default 370 hysterons.
 """
 
 from __future__ import annotations
@@ -80,11 +84,12 @@ def _kernel_rate(step, kernel, u, repeats=5):
 
 
 def median_time(fn, repeats: int = 5) -> float:
+    """Median CPU time of ``fn()`` in seconds."""
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(time.process_time() - t0)
     return float(np.median(times))
 
 
@@ -136,8 +141,8 @@ def main(n: int = 1_000_000) -> None:
             rates["previous"].append(r_old)
             rates["current"].append(r_new)
         r_old, r_new = np.median(rates["previous"]), np.median(rates["current"])
-        print(f"  {name:9s} current {r_new / 1e6:7.2f} M samples/s, previous {r_old / 1e6:7.2f}"
-              f" ({r_new / r_old:.1f}x); outputs differ by "
+        print(f"  {name:9s} current {r_new / 1e6:7.2f} M samples/s (target >= 4), previous "
+              f"{r_old / 1e6:7.2f} ({r_new / r_old:.1f}x); outputs differ by "
               f"{np.max(np.abs(y_new - y_old)):.1e} (summation order)")
     bw = BoucWenPlant(gamma=0.5, input_range=(-1.0, 1.0))
     bw.simulate(u[:10])
