@@ -24,13 +24,16 @@ def machine() -> str:
             f"numpy {numpy.__version__}, numba {numba.__version__}")
 
 
-def median_time(fn: Callable[[], object], repeats: int = 5, warmup: int = 1) -> float:
-    """Median wall time of ``fn()`` in seconds over ``repeats`` runs after ``warmup`` runs."""
+def median_time(fn: Callable[[], object], repeats: int = 5, warmup: int = 1,
+                clock: Callable[[], float] = time.perf_counter) -> float:
+    """Median time of ``fn()`` in seconds over ``repeats`` runs after ``warmup`` runs: wall
+    time by default, CPU time with ``clock=time.process_time`` (all threads of the process;
+    unlike wall time it does not grow with the load of a shared machine)."""
     for _ in range(warmup):
         fn()
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return statistics.median(times)

@@ -14,6 +14,10 @@ inverse fitted to it (:func:`hystcomp.experiments.identify_inverse`). Hybrid con
    per-particle Python loop over ``controller.step`` / ``plant.step`` (target: >= 50x), all
    measured in this run.
 
+Streaming times are CPU times (``time.process_time``: the loop is single-threaded, and CPU time
+does not grow with the load of a shared machine as wall time does); batch figures are ratios of
+wall times from the same run.
+
 Run: ``PYTHONPATH=src python benchmarks/control.py``.
 """
 
@@ -90,19 +94,34 @@ def bench_streaming(plant, inverse, hybrid, n_steps: int = 20000) -> None:
         for rk in ref[: n_steps // 10]:
             _, s = inverse.step(rk, s)
 
-    t_fast = median_time(stream, REPEATS) / n_steps * 1e6
-    t_unchecked = median_time(stream_unchecked, REPEATS) / n_steps * 1e6
-    t_kernel = median_time(model_kernel, REPEATS) / n_steps * 1e6
-    t_model = median_time(model_checked, REPEATS) / (n_steps // 10) * 1e6
-    t_np = median_time(numpy_stream, REPEATS) / (n_steps // 10) * 1e6
+    fast = kern.fast_step()
+
+    def model_fast():
+        s, params = kern.fresh_state(), kern.params
+        for rk in ref:
+            fast(rk, params, s)
+
+    def cpu(fn, steps):
+        return median_time(fn, REPEATS, clock=time.process_time) / steps * 1e6
+
+    t_fast = cpu(stream, n_steps)
+    t_unchecked = cpu(stream_unchecked, n_steps)
+    t_kernel = cpu(model_kernel, n_steps)
+    t_kernel_fast = cpu(model_fast, n_steps)
+    t_model = cpu(model_checked, n_steps // 10)
+    t_np = cpu(numpy_stream, n_steps // 10)
     print(f"streaming HybridController.step, {inverse.n_operators} stop operators, "
           f"{n_steps} steps:")
-    print(f"  {t_fast:8.2f} µs/step   (target <= 3 µs -> max loop rate {1e3 / t_fast:.0f} kHz)")
-    print(f"  {t_unchecked:8.2f} µs/step   step_unchecked (no input checks)")
+    print(f"  {t_fast:8.2f} µs/step   checked (target <= 3 µs -> max loop rate "
+          f"{1e3 / t_fast:.0f} kHz)")
+    print(f"  {t_unchecked:8.2f} µs/step   step_unchecked (no input checks; target <= 3 µs)")
     print(f"  {t_np:8.2f} µs/step   numpy per-step baseline  -> {t_np / t_fast:.1f}x faster")
     print(f"streaming the {inverse.n_operators}-operator inverse model alone:")
-    print(f"  {t_kernel:8.2f} µs/step   its kernel, kernel.step(x, params, state) (target <= 3 µs)")
-    print(f"  {t_model:8.2f} µs/step   checked model.step(x, state) (returns a new state)")
+    print(f"  {t_kernel:8.2f} µs/step   its kernel, kernel.step(x, params, state)")
+    print(f"  {t_kernel_fast:8.2f} µs/step   kernel.fast_step() (the documented unchecked fast "
+          "path; target <= 3 µs)")
+    print(f"  {t_model:8.2f} µs/step   checked model.step(x, state) (returns a new state; "
+          "target <= 3 µs)")
 
 
 def bench_batch(plant, hybrid, m: int = 32, n: int = 10000, m_python: int = 2) -> None:
