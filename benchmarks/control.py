@@ -109,6 +109,8 @@ def bench_streaming(plant, inverse, hybrid, n_steps: int = 20000) -> None:
     t_kernel = cpu(model_kernel, n_steps)
     t_kernel_fast = cpu(model_fast, n_steps)
     t_model = cpu(model_checked, n_steps // 10)
+    outputs = inverse.initial_state().outputs
+    t_copy = cpu(lambda: [outputs.copy() for _ in range(n_steps // 10)], n_steps // 10)
     t_np = cpu(numpy_stream, n_steps // 10)
     print(f"streaming HybridController.step, {inverse.n_operators} stop operators, "
           f"{n_steps} steps:")
@@ -122,6 +124,8 @@ def bench_streaming(plant, inverse, hybrid, n_steps: int = 20000) -> None:
           "path; target <= 3 µs)")
     print(f"  {t_model:8.2f} µs/step   checked model.step(x, state) (returns a new state; "
           "target <= 3 µs)")
+    print(f"  {t_copy:8.2f} µs        of which the copy of the {outputs.size} operator states "
+          "(the old state stays valid)")
 
 
 def bench_batch(plant, hybrid, m: int = 32, n: int = 10000, m_python: int = 2) -> None:

@@ -11,6 +11,12 @@ mm^2) are summarised by median, min, quartiles and max, with the number of seeds
 the best cost any run found on that plant; printed as a table and written to
 ``OUT/compare_tuners.json`` and ``OUT/compare_tuners.png`` (box plots, hand tuning as a line).
 
+It also prints how smooth the cost is where it matters: the relative spread of the cost over
+gains changed by relative amounts up to 7e-12 (:func:`sensitivity`), at the hand-tuned gains and
+at the best known ones. Round-off level means a smooth cost; percents mean the closed loop is
+chaotic there and "within 2 % of the best known cost" depends on where, to 1e-12, a search
+happens to stop.
+
 Run: ``PYTHONPATH=src python examples/compare_tuners.py OUT [--seeds 20] [--disturbance 0.02]
 [--plants msma bouc-wen]`` (about 20 minutes on 2 loaded cores for both plants).
 """
@@ -42,6 +48,13 @@ def summary(values: np.ndarray, best: float) -> dict[str, float]:
             "within_2pct": int(np.sum(values <= (1.0 + WITHIN) * best))}
 
 
+def sensitivity(objective, gains, rel: float = 1e-12, m: int = 8) -> float:
+    """``(max - min) / min`` of the cost over ``gains * (1 + k rel)``, ``k = 0..m-1``."""
+    rows = np.asarray(gains, dtype=np.float64)[None, :] * (1.0 + rel * np.arange(m))[:, None]
+    costs = objective(rows)
+    return float((costs.max() - costs.min()) / costs.min())
+
+
 def compare(plant_name: str, seeds: int, disturbance: float) -> dict:
     prob = msma_tuning_problem(disturbance_amplitude=disturbance or None,
                                plant=PLANTS[plant_name]())
@@ -69,9 +82,17 @@ def compare(plant_name: str, seeds: int, disturbance: float) -> dict:
               + f" {row['within_2pct']:5d}")
     cx, cl = np.array(finals["crossover-pso"]), np.array(finals["pso"])
     print(f"crossover-pso lower than pso on {int(np.sum(cx < cl))} of {seeds} seeds")
+    name, seed = min(((n, k) for n in finals for k in range(seeds)),
+                     key=lambda nk: finals[nk[0]][nk[1]])
+    spread = {"hand-tuned": sensitivity(prob.objective, prob.hand_gains),
+              "best known": sensitivity(prob.objective, gains[name][seed])}
+    where = np.array2string(np.array(gains[name][seed]), precision=4)
+    print("cost spread over relative gain changes up to 7e-12: "
+          + ", ".join(f"{k} {v * 100:.2g} %" for k, v in spread.items())
+          + f" (best known: {name}, seed {seed}, gains {where})")
     return {"samples": len(prob.reference.values), "hand_gains": list(prob.hand_gains),
             "hand_cost": hand, "best_known": best, "summary": table, "final_costs": finals,
-            "best_gains": gains, "elapsed_s": elapsed}
+            "best_gains": gains, "elapsed_s": elapsed, "spread_1e-12": spread}
 
 
 def main() -> None:
