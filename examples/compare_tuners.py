@@ -5,10 +5,10 @@ For each plant (the MSMA actuator and an asymmetric Bouc-Wen plant in the same l
 noise with common random numbers, by default the paper's 0.02 mm random interference, seed 0)
 and each swarm seed 0..S-1, the paper's crossover PSO and the classical PSO run at the paper's
 setting (N = 8, 50 iterations, 10,000 samples) from the hand-tuned gains, and
-:func:`hystcomp.tuning.robust` (5 restarts of N = 8, 50 iterations over the whole log-warped
-bounds, then a Nelder-Mead polish) runs from the same seed. The final costs (tracking MSE,
-mm^2) are summarised by median, min, quartiles and max, with the number of seeds within 2 % of
-the best cost any run found on that plant; printed as a table and written to
+:func:`hystcomp.tuning.robust` (5 restarts of N = 8, 50 iterations over the whole bounds,
+log-warped and linear in turn, then a Nelder-Mead polish) runs from the same seed. The final
+costs (tracking MSE, mm^2) are summarised by median, min, quartiles and max, with the number of
+seeds within 2 % of the best cost any run found on that plant; printed as a table and written to
 ``OUT/compare_tuners.json`` and ``OUT/compare_tuners.png`` (box plots, hand tuning as a line).
 
 It also prints how smooth the cost is where it matters: the relative spread of the cost over
