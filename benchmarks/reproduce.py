@@ -12,8 +12,9 @@ report.md, inverse.json) into a temporary folder, as ``hystcomp reproduce --out 
 Printed per run: the wall time of the process (interpreter start-up and imports included),
 its CPU time (all threads, ``time.process_time`` at the end: unlike wall time it does not grow
 with the load of a shared machine; on 2 idle cores the wall time is at most the CPU time), and
-the stages as ``report.md``'s timings table records them (``Study.timings``) plus the imports
-and the writing of the outputs.
+per stage the wall time as ``report.md``'s timings table records it (``Study.timings``) and
+the CPU time (between the pipeline's progress calls), plus the imports and the writing of the
+outputs.
 
 Run: ``PYTHONPATH=src python benchmarks/reproduce.py [--warm-runs 1]``.
 """
@@ -38,14 +39,19 @@ def child() -> None:
     from hystcomp.reproduce import load_config, run_study, write_outputs
 
     stages = {"imports": time.perf_counter() - t_start}
-    study = run_study(load_config())
+    marks = [time.process_time()]  # CPU time at the start of each stage
+    cpu = {"imports": marks[0]}
+    study = run_study(load_config(), lambda stage: marks.append(time.process_time()))
+    marks.append(time.process_time())
     stages.update(study.timings)
-    t0 = time.perf_counter()
+    cpu.update({name: b - a for name, a, b in zip(study.timings, marks[1:], marks[2:])})
+    t0, c0 = time.perf_counter(), time.process_time()
     with tempfile.TemporaryDirectory() as out:
         write_outputs(study, Path(out) / "results")
     stages["write_outputs"] = time.perf_counter() - t0
+    cpu["write_outputs"] = time.process_time() - c0
     res = {name: sim.metrics["error_rate_percent"] for name, sim in study.simulations.items()}
-    print(json.dumps({"stages": stages, "cpu": time.process_time(),
+    print(json.dumps({"stages": stages, "stages_cpu": cpu, "cpu": time.process_time(),
                       "error_rate_percent": res}))
 
 
@@ -73,11 +79,11 @@ def main() -> None:
         runs = [("cold", _run(cache))]
         runs += [("warm", _run(cache)) for _ in range(args.warm_runs)]
     names = list(runs[0][1]["stages"])
-    print(f"{'stage [s, wall]':22s}" + "".join(f"{label:>10s}" for label, _ in runs))
+    print(f"{'stage [s]':22s}" + "".join(f"{label + ' wall':>11s}{label + ' CPU':>11s}"
+                                         for label, _ in runs))
     for name in names:
-        print(f"{name:22s}" + "".join(f"{doc['stages'][name]:10.2f}" for _, doc in runs))
-    for key, label in (("wall", "process wall"), ("cpu", "process CPU")):
-        print(f"{label:22s}" + "".join(f"{doc[key]:10.2f}" for _, doc in runs))
+        print(f"{name:22s}" + "".join(f"{doc['stages'][name]:11.2f}{doc['stages_cpu'][name]:11.2f}"
+                                      for _, doc in runs))
     for label, doc in runs:
         print(f"{label}: {doc['wall']:.1f} s wall, {doc['cpu']:.1f} s CPU "
               f"(target <= {TARGETS[label]:.0f} s on 2 cores)")

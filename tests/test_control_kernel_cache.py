@@ -13,7 +13,9 @@ from pathlib import Path
 from hystcomp._kernels import control as kc
 from hystcomp._kernels import operators as ko
 
-CACHED = ("pid_step", "pid_core", "playback_step", "_diverged", "mean_square_run")
+# pid_core is inlined (inline="always") into pid_step and the hybrid composition, so it has no
+# compiled entry of its own to load: its cache flag is checked, its cache hits are not
+CACHED = ("pid_step", "playback_step", "_diverged", "mean_square_run")
 CACHED_MODELS = ("play_model_step", "stop_model_step")
 PER_PROCESS = ("closed_loop_run", "batch_run", "open_loop_run")
 
@@ -41,7 +43,7 @@ print(json.dumps({n: [sum(getattr(m, n).stats.cache_hits.values()),
 
 
 def test_cache_flags():
-    for module, names in ((kc, CACHED), (ko, CACHED_MODELS)):
+    for module, names in ((kc, CACHED + ("pid_core",)), (ko, CACHED_MODELS)):
         for name in names:
             assert getattr(module, name)._cache.__class__.__name__ == "FunctionCache", name
     for name in PER_PROCESS:
