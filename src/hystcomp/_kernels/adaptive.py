@@ -219,3 +219,106 @@ def adaptive_replay(params, state, r, ym, applied, every, out):
             state[0] = applied[k]
         if k % every == 0:
             out[k // every, :] = state[th:th + n + 2]
+
+
+#: Length of the options vector of :func:`output_error_step`.
+OUTPUT_ERROR_NOPTIONS = 11
+#: Scalar slots before the vectors of the state of :func:`output_error_step`.
+OUTPUT_ERROR_NHEAD = 10
+
+
+@nb.njit(cache=True)
+def output_error_layout(n):
+    """Offsets of (stops of r, theta, chi, psi, end) for ``n`` thresholds."""
+    m = n + 2
+    er = OUTPUT_ERROR_NHEAD
+    th = er + n
+    ch = th + m
+    ps = ch + m
+    return er, th, ch, ps, ps + m
+
+
+@nb.njit(cache=True)
+def output_error_step(r, y, params, state):
+    """One sample of the output-error adaptive inverse (filtered-x normalised LMS).
+
+    ``params = (theta0, (thresholds, o))``, ``theta0`` empty, ``o`` of length
+    :data:`OUTPUT_ERROR_NOPTIONS`::
+
+        o[0] mu (step size)   o[1] normalisation floor   o[2] dead zone on |e| (output unit)
+        o[3] least cumulative slope eps   o[4] least swing of y between reversals
+        o[5] hold   o[6] u_min   o[7] u_max   o[8] coefficient c of the regressor lag
+        o[9], o[10] the band of y where updates are made
+
+    The weights are the cumulative slopes of the stop-form inverse,
+    ``theta = [P_0, .., P_n, c]`` with ``P_i = a + sum_{j > i} b_j``, and the regressor of
+    ``x`` is ``chi = [E_1, E_2 - E_1, .., E_n - E_{n-1}, x - E_n, 1]`` (so that
+    ``chi' theta = a x + sum b_j E_j + c``). State: ``[0]`` u(k-1), ``[1]`` 1 once a command
+    was issued, ``[2]`` r(k-1), ``[3]`` the last error, ``[4..6]`` the reversal monitor (as
+    :func:`adaptive_inverse_step`), ``[7]`` updates, ``[8]`` dead-zone skips, ``[9]`` frozen
+    samples, then the stops of r (n), theta, chi, psi (m each).
+
+    With the measurement ``y = y(k-1)``: the monitor advances; if a command was issued, y is in
+    the band and adaptation is on, ``e = r(k-1) - y`` and unless ``|e| < o[2]``
+    ``theta += mu e psi / (o[1] + psi' psi)``, then ``P_i <- max(P_i, eps)`` (every
+    cumulative slope positive: the inverse stays invertible). Then the stops advance with r,
+    ``psi <- c psi + (1 - c) chi`` (psi approximates the response of the measured output to
+    each weight: the plant's lag applied to chi), and ``u(k) = sat(chi' theta)``.
+    """
+    thresholds, o = params[1]
+    n = thresholds.size
+    m = n + 2
+    er, th, ch, ps, end = output_error_layout(n)
+    theta = state[th:ch]
+    chi = state[ch:ps]
+    psi = state[ps:end]
+    on = _excited(y, o, state)
+    if state[1] != 0.0 and o[9] < y < o[10]:
+        if not on:
+            state[FROZEN] += 1.0
+        else:
+            e = state[2] - y
+            state[3] = e
+            if abs(e) < o[2]:
+                state[DEAD_ZONE] += 1.0
+            else:
+                norm = o[1]
+                for i in range(m):
+                    norm += psi[i] * psi[i]
+                gain = o[0] * e / norm
+                for i in range(m):
+                    theta[i] += gain * psi[i]
+                for i in range(n + 1):
+                    theta[i] = max(theta[i], o[3])
+                state[UPDATES] += 1.0
+    dx = r - state[2]
+    prev = 0.0
+    for i in range(n):
+        v = stop_value(dx, thresholds[i], state[er + i])
+        state[er + i] = v
+        chi[i] = v - prev
+        prev = v
+    chi[n] = r - prev
+    chi[n + 1] = 1.0
+    state[2] = r
+    c = o[8]
+    v = 0.0
+    for i in range(m):
+        psi[i] = c * psi[i] + (1.0 - c) * chi[i]
+        v += chi[i] * theta[i]
+    u = saturate(v, o[6], o[7])
+    state[0] = u
+    state[1] = 1.0
+    return u
+
+
+@nb.njit(cache=True)
+def output_error_replay(params, state, r, ym, every, out):
+    """Step :func:`output_error_step` over a record; ``out[j]`` = theta after sample
+    ``j * every``."""
+    n = params[1][0].size
+    th = output_error_layout(n)[1]
+    for k in range(r.size):
+        output_error_step(r[k], ym[k], params, state)
+        if k % every == 0:
+            out[k // every, :] = state[th:th + n + 2]

@@ -4,11 +4,12 @@ Every controller has ``reset()`` and a streaming ``step(reference_k, measurement
 that calls the same compiled kernel as the closed loop of :func:`hystcomp.simulate.simulate`.
 """
 
-from .adaptive import AdaptiveInverseFeedforward
+from .adaptive import AdaptiveInverseFeedforward, OutputErrorInverseFeedforward
 from .feedforward import InverseFeedforward
 from .hybrid import HybridController
 from .inversion_free import InversionFreeFeedforward, max_slope
 from .pid import PID
 
-__all__ = ["InverseFeedforward", "AdaptiveInverseFeedforward", "InversionFreeFeedforward", "PID",
+__all__ = ["InverseFeedforward", "AdaptiveInverseFeedforward",
+           "OutputErrorInverseFeedforward", "InversionFreeFeedforward", "PID",
            "HybridController", "max_slope"]

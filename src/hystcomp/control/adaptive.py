@@ -14,9 +14,50 @@ from ..errors import ShapeError, ValidationError
 from ..models import PIModel, StopPIModel
 from ._base import CompiledController
 
-__all__ = ["AdaptiveInverseFeedforward"]
+__all__ = ["AdaptiveInverseFeedforward", "OutputErrorInverseFeedforward"]
 
 _NAME = "AdaptiveInverseFeedforward"
+
+
+def _starting_inverse(inverse_model, owner: str) -> StopPIModel:
+    """The starting inverse in stop form (a play-form model is converted)."""
+    if isinstance(inverse_model, PIModel):
+        inverse_model = inverse_model.to_stop()
+    if not isinstance(inverse_model, StopPIModel):
+        raise TypeError(f"inverse_model of {owner} must be a StopPIModel or PIModel (e.g. "
+                        f"identify_inverse(...).model); got {type(inverse_model).__name__}")
+    return inverse_model
+
+
+def _monitor_options(thresholds: np.ndarray, min_swing, hold, u_min, u_max, output_band,
+                     owner: str) -> tuple[float, float, float, float, tuple[float, float]]:
+    """Checked ``(min_swing, hold, u_min, u_max, output_band)`` of an adaptive inverse; the
+    default swing is twice the smallest positive threshold, ``hold`` may be ``inf``."""
+    if min_swing is None:
+        positive = thresholds[thresholds > 0.0]
+        if positive.size == 0:
+            raise ValidationError(f"min_swing of {owner} has no default when every "
+                                  "threshold is 0; pass it")
+        min_swing = 2.0 * float(positive[0])
+    swing = as_float(min_swing, "min_swing", owner, low=0.0, low_open=True)
+    hold_v = math.inf if hold == math.inf else float(as_int(hold, "hold", owner, low=1))
+    lo = -math.inf if u_min is None else as_float(u_min, "u_min", owner)
+    hi = math.inf if u_max is None else as_float(u_max, "u_max", owner)
+    if not lo < hi:
+        raise ValidationError(f"u_min, u_max of {owner} must satisfy u_min < u_max; got "
+                              f"{lo!r}, {hi!r}")
+    if output_band is None:
+        band = (-math.inf, math.inf)
+    else:
+        try:
+            band = tuple(float(v) for v in output_band)
+        except (TypeError, ValueError):
+            band = ()
+        if len(band) != 2 or not band[0] < band[1]:
+            raise ValidationError(f"output_band of {owner} must be a pair (low, high) "
+                                  f"with low < high; got {output_band!r}")
+    return swing, hold_v, lo, hi, band
+
 
 
 class AdaptiveInverseFeedforward(CompiledController):
@@ -106,13 +147,8 @@ class AdaptiveInverseFeedforward(CompiledController):
                  min_swing: float | None = None, hold: int | None = None,
                  u_min: float | None = None, u_max: float | None = None,
                  output_band: tuple[float, float] | None = None) -> None:
-        if isinstance(inverse_model, PIModel):
-            inverse_model = inverse_model.to_stop()
-        if not isinstance(inverse_model, StopPIModel):
-            raise TypeError(f"inverse_model of {_NAME} must be a StopPIModel or PIModel (e.g. "
-                            f"identify_inverse(...).model); got {type(inverse_model).__name__}")
-        self.inverse_model = inverse_model
-        self.thresholds = np.ascontiguousarray(inverse_model.thresholds, dtype=np.float64)
+        self.inverse_model = _starting_inverse(inverse_model, _NAME)
+        self.thresholds = np.ascontiguousarray(self.inverse_model.thresholds, dtype=np.float64)
         n = self.thresholds.size
         lam = as_float(forgetting_factor, "forgetting_factor", _NAME, low=0.0, high=1.0,
                        low_open=True)
@@ -122,35 +158,13 @@ class AdaptiveInverseFeedforward(CompiledController):
             max_trace, "max_trace", _NAME, low=0.0, low_open=True)
         dz = as_float(dead_zone, "dead_zone", _NAME, low=0.0)
         eps_a = as_float(min_linear_weight, "min_linear_weight", _NAME, low=0.0, low_open=True)
-        if min_swing is None:
-            positive = self.thresholds[self.thresholds > 0.0]
-            if positive.size == 0:
-                raise ValidationError(f"min_swing of {_NAME} has no default when every "
-                                      "threshold is 0; pass it")
-            min_swing = 2.0 * float(positive[0])
-        swing = as_float(min_swing, "min_swing", _NAME, low=0.0, low_open=True)
         if hold is None:
-            hold_v = math.inf if lam == 1.0 else float(math.ceil(1.0 / (1.0 - lam)))
-        else:
-            hold_v = float(as_int(hold, "hold", _NAME, low=1))
-        lo = -math.inf if u_min is None else as_float(u_min, "u_min", _NAME)
-        hi = math.inf if u_max is None else as_float(u_max, "u_max", _NAME)
-        if not lo < hi:
-            raise ValidationError(f"u_min, u_max of {_NAME} must satisfy u_min < u_max; got "
-                                  f"{lo!r}, {hi!r}")
+            hold = math.inf if lam == 1.0 else float(math.ceil(1.0 / (1.0 - lam)))
+        swing, hold_v, lo, hi, band = _monitor_options(self.thresholds, min_swing, hold, u_min,
+                                                       u_max, output_band, _NAME)
         self.forgetting_factor, self.initial_covariance, self.max_trace = lam, delta, cap
         self.dead_zone, self.min_linear_weight, self.min_swing = dz, eps_a, swing
         self.hold, self.u_min, self.u_max = hold_v, lo, hi
-        if output_band is None:
-            band = (-math.inf, math.inf)
-        else:
-            try:
-                band = tuple(float(v) for v in output_band)
-            except (TypeError, ValueError):
-                band = ()
-            if len(band) != 2 or not band[0] < band[1]:
-                raise ValidationError(f"output_band of {_NAME} must be a pair (low, high) "
-                                      f"with low < high; got {output_band!r}")
         self.output_band = band
         self._options = np.array([lam, cap, dz, eps_a, swing, hold_v, lo, hi, *band])
         self._start_streaming()
@@ -245,3 +259,166 @@ class AdaptiveInverseFeedforward(CompiledController):
 
     def __repr__(self) -> str:
         return (f"{_NAME}({self.inverse_model!r}, forgetting_factor={self.forgetting_factor!r})")
+
+
+_OE = "OutputErrorInverseFeedforward"
+
+
+class OutputErrorInverseFeedforward(CompiledController):
+    """Adaptive inverse feedforward that adapts on the tracking error in the output.
+
+    .. math::
+
+        u(k) = \\mathrm{sat}\\bigl(\\chi(y_d)(k)^T\\theta(k)\\bigr),\\qquad
+        \\theta \\leftarrow \\Pi\\Bigl(\\theta + \\mu\\,
+        \\frac{e\\,\\psi}{\\delta + \\psi^T\\psi}\\Bigr),\\qquad e = y_d(k-1) - y(k-1)
+
+    with the weights the cumulative slopes of the stop-form inverse,
+    :math:`\\theta = [P_0, .., P_n, c]`, :math:`P_i = a + \\sum_{j>i} b_j`, the regressor
+    :math:`\\chi(x) = [E_{r_1}, E_{r_2} - E_{r_1}, .., x - E_{r_n}, 1]` (so that
+    :math:`\\chi^T\\theta = a x + \\sum_j b_j E_{r_j}[x] + c`), :math:`\\psi` the regressor
+    passed through a first-order lag of ``plant_lag`` samples (the plant's delay from input to
+    measured output), and :math:`\\Pi` the clamp :math:`P_i \\ge \\epsilon`. This is the
+    filtered-x normalised LMS of adaptive inverse control (Widrow and Walach, *Adaptive
+    Inverse Control*, 1996) on the stop-form inverse: the step lowers the squared error in
+    the output, the quantity the error rate measures, where the direct-inverse regression of
+    :class:`AdaptiveInverseFeedforward` lowers the error in the input (THEORY.md section 13).
+    Every cumulative slope :math:`\\ge \\epsilon > 0` is the invertibility condition of
+    :meth:`~hystcomp.models.StopPIModel.is_invertible`, so the inverse stays invertible; unlike
+    :math:`b_i \\ge 0` it admits S-shaped branches (negative :math:`b_i`). The regressor is
+    built from :math:`y_d`, so the measurement noise does not enter it (no errors-in-variables
+    bias); it enters only through :math:`e`.
+
+    Parameters
+    ----------
+    inverse_model : StopPIModel or PIModel
+        The starting inverse (y -> u), e.g. ``identify_inverse(...).model``; its thresholds
+        stay, its weights are the initial :math:`\\theta` (cumulative slopes clamped once).
+    step_size : float, default 0.025
+        :math:`\\mu \\in (0, 2)`: a step changes :math:`\\psi^T\\theta` by :math:`\\mu e`, so the
+        output by about :math:`\\mu e` times the plant's gain (about 2 mm/T on the MSMA).
+    plant_lag : float, default 15
+        Time constant of the regressor's lag, in samples (0: no lag).
+    normalisation : float, default 1e-6
+        :math:`\\delta > 0`, keeps the step finite for a vanishing regressor.
+    dead_zone : float, default 0
+        No update while :math:`|e| <` ``dead_zone`` (output unit; 2-3 noise RMS).
+    min_slope : float, default 1e-3
+        :math:`\\epsilon > 0` of the clamp (input unit per output unit).
+    min_swing, hold, u_min, u_max, output_band
+        As in :class:`AdaptiveInverseFeedforward` (``hold`` defaults to 10,000 samples).
+
+    Notes
+    -----
+    Cost per sample O(n) (no covariance). Contract: ``tunable = ()``, ``open_loop = False``.
+    The kernel is :func:`hystcomp._kernels.adaptive.output_error_step`. Inside
+    :class:`~hystcomp.control.HybridController` it adapts on the closed-loop error.
+
+    Examples
+    --------
+    >>> from hystcomp.models import StopPIModel
+    >>> ff = OutputErrorInverseFeedforward(StopPIModel(1.0, [0.0, 0.5], [0.0, 0.5]))
+    >>> round(ff.step(1.0, 0.0), 12)  # 1.0 * 1 + 0.5 * E_0.5[x] with E = min(0.5, 1)
+    1.25
+    """
+
+    open_loop = False
+
+    def __init__(self, inverse_model: StopPIModel, *, step_size: float = 0.025,
+                 plant_lag: float = 15.0, normalisation: float = 1e-6, dead_zone: float = 0.0,
+                 min_slope: float = 1e-3, min_swing: float | None = None, hold: int = 10000,
+                 u_min: float | None = None, u_max: float | None = None,
+                 output_band: tuple[float, float] | None = None) -> None:
+        self.inverse_model = _starting_inverse(inverse_model, _OE)
+        self.thresholds = np.ascontiguousarray(self.inverse_model.thresholds, dtype=np.float64)
+        self.step_size = as_float(step_size, "step_size", _OE, low=0.0, high=2.0,
+                                  low_open=True, high_open=True)
+        self.plant_lag = as_float(plant_lag, "plant_lag", _OE, low=0.0)
+        self.normalisation = as_float(normalisation, "normalisation", _OE, low=0.0,
+                                      low_open=True)
+        self.dead_zone = as_float(dead_zone, "dead_zone", _OE, low=0.0)
+        self.min_slope = as_float(min_slope, "min_slope", _OE, low=0.0, low_open=True)
+        (self.min_swing, self.hold, self.u_min, self.u_max,
+         self.output_band) = _monitor_options(self.thresholds, min_swing, hold, u_min, u_max,
+                                              output_band, _OE)
+        lag = 0.0 if self.plant_lag == 0.0 else math.exp(-1.0 / self.plant_lag)
+        self._options = np.array([self.step_size, self.normalisation, self.dead_zone,
+                                  self.min_slope, self.min_swing, self.hold, self.u_min,
+                                  self.u_max, lag, *self.output_band])
+        self._start_streaming()
+
+    def _initial_state(self) -> np.ndarray:
+        n = self.thresholds.size
+        er, th, ch, ps, end = _ka.output_error_layout(n)
+        state = np.zeros(end)
+        state[6] = self.hold  # frozen until the first reversal
+        m = self.inverse_model
+        slopes = m.linear_weight + np.concatenate((np.cumsum(m.weights[::-1])[::-1], [0.0]))
+        state[th:th + n + 1] = np.maximum(slopes, self.min_slope)
+        state[th + n + 1] = m.offset
+        return state
+
+    def kernel(self) -> Kernel:
+        """The kernel :func:`hystcomp._kernels.adaptive.output_error_step`."""
+        return Kernel(_ka.output_error_step,
+                      (np.zeros(0), (self.thresholds.copy(), self._options.copy())),
+                      self._initial_state())
+
+    def with_params(self, theta) -> "OutputErrorInverseFeedforward":
+        """Itself (no tunable parameters; ``theta`` must be empty)."""
+        self._theta(theta)
+        return self
+
+    def slopes(self, state: np.ndarray | None = None) -> np.ndarray:
+        """:math:`\\theta = [P_0, .., P_n, c]` (of the streaming state, or of ``state``)."""
+        st = self._state if state is None else state
+        er, th, ch, ps, end = _ka.output_error_layout(self.thresholds.size)
+        return st[th:ch].copy()
+
+    def weights(self, state: np.ndarray | None = None) -> np.ndarray:
+        """The stop-form weights ``[a, b_1..b_n, c]``: :math:`a = P_n`,
+        :math:`b_j = P_{j-1} - P_j`."""
+        return _stop_weights(self.slopes(state))
+
+    def counters(self, state: np.ndarray | None = None) -> dict[str, int]:
+        """Samples updated, skipped by the dead zone, and frozen (no excitation)."""
+        st = self._state if state is None else state
+        return {name: int(st[i]) for name, i in
+                (("updates", _ka.UPDATES), ("dead_zone", _ka.DEAD_ZONE),
+                 ("frozen", _ka.FROZEN))}
+
+    def model(self, state: np.ndarray | None = None) -> StopPIModel:
+        """The current inverse as a :class:`StopPIModel` (same thresholds and units)."""
+        w = self.weights(state)
+        n = self.thresholds.size
+        m = self.inverse_model
+        return StopPIModel(float(w[0]), self.thresholds, w[1:n + 1], float(w[n + 1]),
+                           input_unit=m.input_unit, output_unit=m.output_unit)
+
+    def replay(self, reference, measurement, *, every: int = 1
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """The stop-form weights ``[a, b, c]`` over a recorded run from the initial state:
+        ``(k, weights[k])`` every ``every`` samples, bitwise those of the run
+        (``measurement[k]`` as read at sample k, see
+        :meth:`AdaptiveInverseFeedforward.replay`)."""
+        owner = f"{_OE}.replay"
+        r = as_signal(reference, "reference", owner)
+        ym = as_signal(measurement, "measurement", owner)
+        if ym.size != r.size:
+            raise ShapeError(f"reference and measurement of {owner} must have one length; "
+                             f"got {r.size}, {ym.size}")
+        step = as_int(every, "every", owner, low=1)
+        k = self.kernel()
+        idx = np.arange(0, r.size, step)
+        out = np.empty((idx.size, self.thresholds.size + 2))
+        _ka.output_error_replay(k.params, k.fresh_state(), r, ym, step, out)
+        return idx, np.apply_along_axis(_stop_weights, 1, out)
+
+    def __repr__(self) -> str:
+        return f"{_OE}({self.inverse_model!r}, step_size={self.step_size!r})"
+
+
+def _stop_weights(slopes: np.ndarray) -> np.ndarray:
+    """``[a, b_1..b_n, c]`` from the cumulative slopes ``[P_0..P_n, c]``."""
+    p = slopes[:-1]
+    return np.concatenate(([p[-1]], p[:-1] - p[1:], [slopes[-1]]))
