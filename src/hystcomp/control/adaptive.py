@@ -159,7 +159,7 @@ class AdaptiveInverseFeedforward(CompiledController):
         dz = as_float(dead_zone, "dead_zone", _NAME, low=0.0)
         eps_a = as_float(min_linear_weight, "min_linear_weight", _NAME, low=0.0, low_open=True)
         if hold is None:
-            hold = math.inf if lam == 1.0 else float(math.ceil(1.0 / (1.0 - lam)))
+            hold = math.inf if lam == 1.0 else int(math.ceil(1.0 / (1.0 - lam)))
         swing, hold_v, lo, hi, band = _monitor_options(self.thresholds, min_swing, hold, u_min,
                                                        u_max, output_band, _NAME)
         self.forgetting_factor, self.initial_covariance, self.max_trace = lam, delta, cap

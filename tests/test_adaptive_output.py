@@ -1,0 +1,125 @@
+"""The output-error adaptive inverse (issue 16): filtered-x NLMS on the cumulative slopes."""
+
+import numpy as np
+import pytest
+
+import hystcomp as hc
+from hystcomp.control import OutputErrorInverseFeedforward
+from hystcomp.errors import ValidationError
+from hystcomp.models import PIModel, StopPIModel
+from hystcomp.plants import PIPlant
+
+MODEL = PIModel(1.0, [0.0, 0.1, 0.3], [0.5, 0.3, 0.2])
+DRIFTED = PIModel(0.8, [0.0, 0.1, 0.3], [0.4, 0.24, 0.16])  # 0.8 x the model's weights
+
+
+def _sim(plant, controller, r, **kw):
+    return hc.simulate(plant, controller, r, sample_time=1.0, **kw)
+
+
+def _r(periods, n):
+    return 0.8 - 0.7 * np.cos(np.linspace(0.0, 2 * periods * np.pi, n))
+
+
+def test_weights_are_the_cumulative_slopes():
+    # a = 1, b = [0.5, 0.3]: P_0 = 1.8, P_1 = 1.3, P_2 = 1.0; weights() maps back
+    ff = OutputErrorInverseFeedforward(StopPIModel(1.0, [0.1, 0.5], [0.5, 0.3], 0.2))
+    np.testing.assert_allclose(ff.slopes(), [1.8, 1.3, 1.0, 0.2])
+    np.testing.assert_allclose(ff.weights(), [1.0, 0.5, 0.3, 0.2])
+
+
+def test_clamp_keeps_every_cumulative_slope_positive():
+    # b_1 = -2 gives P_0 = 1 - 2 + 0.4 = -0.6: clamped to 0.01, so b_1 = 0.01 - 1.4
+    ff = OutputErrorInverseFeedforward(StopPIModel(1.0, [0.1, 0.5], [-2.0, 0.4]),
+                                       min_slope=0.01)
+    np.testing.assert_allclose(ff.weights(), [1.0, -1.39, 0.4, 0.0])
+    assert ff.model().is_invertible()
+
+
+def test_without_adaptation_equals_the_fixed_inverse():
+    inv = MODEL.inverse()
+    r = _r(3, 600)
+    ff = OutputErrorInverseFeedforward(inv, min_swing=10.0)
+    res = _sim(PIPlant(DRIFTED), ff, r)
+    np.testing.assert_allclose(res.u, hc.InverseFeedforward(inv).signal(r), atol=1e-12)
+
+
+def test_learns_a_drifted_pi_plant():
+    # the fixed inverse misses by about 20 % of the stroke; the adapted one must do 10x better
+    r, start = _r(20, 8000), 6000
+    fixed = _sim(PIPlant(DRIFTED), hc.InverseFeedforward(MODEL.inverse()), r, start=start)
+    ff = OutputErrorInverseFeedforward(MODEL.inverse(), step_size=0.5, plant_lag=0.0,
+                                       min_swing=0.2, hold=1000)
+    res = _sim(PIPlant(DRIFTED), ff, r, start=start)
+    assert res.metrics["error_rate_percent"] <= 0.1 * fixed.metrics["error_rate_percent"]
+
+
+def test_streaming_equals_the_loop_and_replay_gives_the_weights():
+    plant = PIPlant(DRIFTED)
+    r = _r(4, 1200)
+    ff = OutputErrorInverseFeedforward(MODEL.inverse(), step_size=0.5, min_swing=0.2)
+    res = _sim(plant, ff, r)
+    ff.reset()
+    plant.reset()
+    ym, u = float(r[0]), []
+    for rk in r:
+        u.append(ff.step(float(rk), ym))
+        ym = plant.step(u[-1])
+    assert np.array_equal(np.array(u), res.u)
+    ymeas = np.concatenate(([r[0]], res.y[:-1]))
+    k, w = ff.replay(r, ymeas, every=100)
+    assert k.tolist() == list(range(0, 1200, 100))
+    k1, w1 = ff.replay(r, ymeas)
+    np.testing.assert_allclose(w1[-1], ff.weights(), atol=1e-15)
+    assert np.array_equal(w[-1], w1[1100])
+    assert ff.counters()["updates"] > 0
+
+
+def test_long_run_with_constant_stretches_stays_bounded_and_invertible():
+    rng = np.random.default_rng(5)
+    n, block = 1_000_000, 50_000
+    t = np.arange(n)
+    r = 0.8 - 0.7 * np.cos(2 * np.pi * t / 2000)
+    r[(t // block) % 2 == 1] = 0.6
+    plant = PIPlant(DRIFTED, noise_rms=1e-3, seed=rng)
+    ff = OutputErrorInverseFeedforward(MODEL.inverse(), step_size=0.5, min_swing=0.2,
+                                       hold=3000, dead_zone=1e-3)
+    res = _sim(plant, ff, r)
+    assert not res.diverged
+    ymeas = np.concatenate(([r[0]], res.y[:-1]))
+    k, w = ff.replay(r, ymeas, every=997)
+    slopes = w[:, 0:1] + np.cumsum(w[:, -2:0:-1], axis=1)  # P_n, P_{n-1}, .., P_0
+    assert np.all(slopes >= ff.min_slope * (1 - 1e-12))
+    assert np.all(np.abs(w) < 10.0)
+    for rk, yk in zip(r.tolist(), ymeas.tolist()):  # the streaming state over the record
+        ff.step_unchecked(rk, yk)
+    c = ff.counters()
+    assert c["frozen"] > 400_000 and c["updates"] > 0
+
+
+def test_inside_the_hybrid():
+    ff = OutputErrorInverseFeedforward(MODEL.inverse(), step_size=0.5, min_swing=0.2)
+    hyb = hc.HybridController(ff, hc.PID(0.2, 0.05, 0.0, 1.0), u_min=-5.0, u_max=5.0)
+    r, start = _r(20, 8000), 6000
+    fixed = hc.HybridController(MODEL.inverse(), hc.PID(0.2, 0.05, 0.0, 1.0), u_min=-5.0,
+                                u_max=5.0)
+    a = _sim(PIPlant(DRIFTED), hyb, r, start=start).metrics["error_rate_percent"]
+    f = _sim(PIPlant(DRIFTED), fixed, r, start=start).metrics["error_rate_percent"]
+    assert a <= 0.5 * f
+
+
+def test_options_are_validated():
+    inv = MODEL.inverse()
+    for kw, msg in ((dict(step_size=0.0), "step_size"), (dict(step_size=2.0), "step_size"),
+                    (dict(plant_lag=-1.0), "plant_lag"),
+                    (dict(normalisation=0.0), "normalisation"),
+                    (dict(dead_zone=-1e-3), "dead_zone"), (dict(min_slope=0.0), "min_slope"),
+                    (dict(min_swing=0.0), "min_swing"), (dict(hold=0), "hold"),
+                    (dict(u_min=1.0, u_max=0.0), "u_min, u_max"),
+                    (dict(output_band=(1.0, 0.0)), "output_band")):
+        with pytest.raises(ValidationError, match=msg):
+            OutputErrorInverseFeedforward(inv, **kw)
+    # the limits from the inside
+    OutputErrorInverseFeedforward(inv, step_size=1.999, plant_lag=0.0, dead_zone=0.0, hold=1)
+    with pytest.raises(TypeError, match="StopPIModel or PIModel"):
+        OutputErrorInverseFeedforward(hc.MSMAActuator())
