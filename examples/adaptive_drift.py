@@ -6,9 +6,11 @@ I/O): ``identification_excitation`` -> ``record`` -> ``identify_inverse`` on
 ``temperature_factor`` ramps 1.0 -> 0.85 over the ``PERIODS`` reference periods (a staircase
 of ``STEPS`` steps, in the compiled loop), and for the no-drift baseline the constant actuator.
 The reference ``0.45 - 0.35 cos(2 pi f t)`` mm stays in [0.1, 0.8] mm, reachable at 0.85.
-Printed: error rate (%) over the last 5 periods, fixed and adaptive, open loop and hybrid
-(``PID(0.3, 200, 0)``), and the ratios adaptive / fixed (targets: <= 0.5 with drift, <= 1.1
-without).
+Printed: error rate (%) over the last 5 periods, open loop and hybrid (``PID(0.3, 200, 0)``,
+the same gains and the same identified inverse for every compensator), of the fixed inverse,
+the output-error adaptive inverse (:class:`OutputErrorInverseFeedforward`, the default one)
+and the direct-inverse RWLS (:class:`AdaptiveInverseFeedforward`), and the ratios adaptive /
+fixed (targets: <= 0.5 with drift, <= 1.1 without).
 
 Run: ``PYTHONPATH=src python examples/adaptive_drift.py [OPERATORS]``.
 """
@@ -18,15 +20,17 @@ from __future__ import annotations
 import sys
 
 import hystcomp as hc
-from hystcomp.control import AdaptiveInverseFeedforward
+from hystcomp.control import AdaptiveInverseFeedforward, OutputErrorInverseFeedforward
 from hystcomp.experiments import identification_excitation, identify_inverse, record
 from hystcomp.plants import msma_temperature_drift, ramp_schedule
 
 FREQUENCY = 2.0
 PERIODS = 20
 STEPS = 6
-OPTIONS = dict(forgetting_factor=0.9999, u_min=0.0, u_max=0.7, output_band=(0.03, 0.82),
-               initial_covariance=1e-2, dead_zone=2e-3)
+LIMITS = dict(u_min=0.0, u_max=0.7, output_band=(0.03, 0.82))
+RWLS = dict(forgetting_factor=0.9999, initial_covariance=1e-2, dead_zone=2e-3, **LIMITS)
+ADAPTIVE = {"adaptive": lambda inv: OutputErrorInverseFeedforward(inv, **LIMITS),
+            "rwls": lambda inv: AdaptiveInverseFeedforward(inv, **RWLS)}
 
 
 def compare(operators: int = 30, periods: int = PERIODS) -> dict:
@@ -42,12 +46,13 @@ def compare(operators: int = 30, periods: int = PERIODS) -> dict:
     plants = {"drift": lambda: msma_temperature_drift(factors, starts, seed=2),
               "no drift": lambda: hc.MSMAActuator(seed=2)}
     pid = hc.PID(0.3, 200.0, 0.0, ts)
-    controllers = {
-        "fixed open loop": lambda: hc.InverseFeedforward(inverse),
-        "adaptive open loop": lambda: AdaptiveInverseFeedforward(inverse, **OPTIONS),
-        "fixed hybrid": lambda: hc.HybridController(inverse, pid, u_min=0.0, u_max=0.7),
-        "adaptive hybrid": lambda: hc.HybridController(
-            AdaptiveInverseFeedforward(inverse, **OPTIONS), pid, u_min=0.0, u_max=0.7)}
+    controllers = {"fixed open loop": lambda: hc.InverseFeedforward(inverse),
+                   "fixed hybrid": lambda: hc.HybridController(inverse, pid, u_min=0.0,
+                                                               u_max=0.7)}
+    for name, make in ADAPTIVE.items():
+        controllers[f"{name} open loop"] = lambda make=make: make(inverse)
+        controllers[f"{name} hybrid"] = lambda make=make: hc.HybridController(
+            make(inverse), pid, u_min=0.0, u_max=0.7)
     return {s: {c: hc.simulate(mk_p(), mk_c(), ref, start=start).metrics["error_rate_percent"]
                 for c, mk_c in controllers.items()} for s, mk_p in plants.items()}
 
@@ -59,8 +64,10 @@ def main() -> None:
           "last 5 periods (%)")
     for scenario, rates in res.items():
         for loop in ("open loop", "hybrid"):
-            f, a = rates[f"fixed {loop}"], rates[f"adaptive {loop}"]
-            print(f"{scenario:9s} {loop:10s} fixed {f:8.3f}  adaptive {a:8.3f}  ratio {a / f:6.3f}")
+            f = rates[f"fixed {loop}"]
+            row = "  ".join(f"{name} {rates[f'{name} {loop}']:7.3f} (ratio "
+                            f"{rates[f'{name} {loop}'] / f:5.3f})" for name in ADAPTIVE)
+            print(f"{scenario:9s} {loop:10s} fixed {f:7.3f}  {row}")
 
 
 if __name__ == "__main__":
