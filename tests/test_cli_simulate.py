@@ -31,6 +31,21 @@ def model_file(tmp_path):
     (["--disturbance", "abc"], "--disturbance"),
     (["--disturbance", "-1"], "amplitude must be finite and >= 0"),
     (["--sample-time", "0"], "--sample-time"),
+    (["--adaptive", "--step-size", "0"], "--step-size"),
+    (["--adaptive", "--step-size", "2"], "--step-size"),
+    (["--adaptive", "--adaptation", "rwls", "--forgetting-factor", "0"], "--forgetting-factor"),
+    (["--adaptive", "--adaptation", "rwls", "--forgetting-factor", "1.01"],
+     "--forgetting-factor"),
+    (["--adaptation", "kalman"], "Invalid value for '--adaptation'"),
+    (["--drift", "0"], "--drift"),
+    (["--drift", "1.01"], "--drift"),
+    (["--step-size", "0.1"], "--step-size needs --adaptive"),
+    (["--forgetting-factor", "0.99"], "--forgetting-factor needs --adaptive"),
+    (["--adaptive", "--adaptation", "rwls", "--step-size", "0.1"],
+     "--step-size belongs to --adaptation output-error"),
+    (["--adaptive", "--forgetting-factor", "0.99"],
+     "--forgetting-factor belongs to --adaptation rwls"),
+    (["--plant", "pi", "--drift", "0.9"], "--drift needs --plant msma"),
 ])
 def test_argument_errors_exit_2_with_one_line(extra, match, model_file, tmp_path, capsys):
     argv = ["simulate", "--model", str(model_file), "--out", str(tmp_path / "o"), *extra]
@@ -221,3 +236,36 @@ def test_simulate_and_tune_refuse_the_same_model_files(command, tmp_path, capsys
                  "--out", str(tmp_path / "o")]) == 2
     assert "p0" in error_line(capsys)
     assert not (tmp_path / "o").exists()
+
+
+def test_adaptive_open_loop_beats_the_fixed_inverse_under_drift(msma_inverse_file, tmp_path,
+                                                                capsys):
+    # the MSMA's temperature_factor ramps 1 -> 0.85: the stroke shrinks by 15 %, so the fixed
+    # inverse misses the top of the 0.1-0.8 mm sine by about 0.1 mm; the adapted one must halve
+    # the error rate over the last second
+    common = ["simulate", "--model", str(msma_inverse_file), "--controller", "open-loop",
+              "--frequency", "2", "--minimum", "0.1", "--amplitude", "0.7", "--drift", "0.85"]
+    rates = {}
+    for name, extra in (("fixed", []), ("output-error", ["--adaptive", "--step-size", "0.03"])):
+        assert main([*common, "--duration", "3", "--skip", "20000", *extra,
+                     "--out", str(tmp_path / name)]) == 0
+        text = capsys.readouterr().out
+        assert "(temperature_factor 1 -> 0.85)" in text
+        assert text.startswith("adaptive (output-error)") == bool(extra)
+        rates[name] = _metrics(text)["error_rate_percent"]
+        _check_outputs(tmp_path / name, 30000)
+    assert rates["output-error"] <= 0.5 * rates["fixed"]
+    # the RWLS adaptation runs too (150 weights: a short run)
+    assert main([*common, "--duration", "0.05", "--adaptive", "--adaptation", "rwls",
+                 "--forgetting-factor", "0.9995", "--out", str(tmp_path / "rwls")]) == 0
+    assert capsys.readouterr().out.startswith("adaptive (rwls) open-loop control of msma")
+
+
+def test_adaptive_refuses_a_model_without_pi_weights(tmp_path, capsys):
+    from hystcomp.models import ModifiedPIModel
+
+    path = save_model(ModifiedPIModel(1.0, [0.0, 0.1], [0.5, 0.2], [0.0, 0.5], [1.0, 0.3]),
+                      tmp_path / "mpi.json")
+    assert main(["simulate", "--plant", "pi", "--model", str(path), "--adaptive",
+                 "--duration", "0.01", "--amplitude", "1", "--out", str(tmp_path / "o")]) == 2
+    assert "--adaptive needs a PI model file" in error_line(capsys)

@@ -81,12 +81,15 @@ class Loop:
     def input_range(self) -> tuple[float, float]:
         return tuple(float(v) for v in getattr(self.plant, "input_range", (-np.inf, np.inf)))
 
-    def hybrid(self, kp: float, ki: float, kd: float, sample_time: float, **pid_options):
-        """u = sat(PI^-1[yd] + PID) saturated at the plant's input range."""
+    def hybrid(self, kp: float, ki: float, kd: float, sample_time: float, *,
+               feedforward=None, **pid_options):
+        """u = sat(PI^-1[yd] + PID) saturated at the plant's input range (``feedforward``
+        replaces the loop's own, e.g. an adaptive one)."""
         from ..control import PID, HybridController
 
         lo, hi = self.input_range
-        return HybridController(self.feedforward, PID(kp, ki, kd, sample_time, **pid_options),
+        ff = self.feedforward if feedforward is None else feedforward
+        return HybridController(ff, PID(kp, ki, kd, sample_time, **pid_options),
                                 u_min=lo, u_max=hi)
 
     def check_gains_units(self, gains: dict, path: Path) -> None:

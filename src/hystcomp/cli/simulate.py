@@ -11,6 +11,9 @@ from ._common import SEED, Finite, check_run_size, outputs
 from ._loop import PLANTS, default_reference, load_loop
 
 _CONTROLLERS = ("open-loop", "hybrid")
+_ADAPTATIONS = ("output-error", "rwls")
+#: Steps of the temperature staircase of --drift (as in examples/adaptive_drift.py).
+_DRIFT_STEPS = 6
 _OUTPUTS = ("signals.csv", "simulation.png")
 
 
@@ -111,6 +114,52 @@ def _disturbance(spec: float | Path | None, t: np.ndarray, ts: float,
     return random_interference(spec, ts, t.size * ts, seed=seed).values
 
 
+def _check_adaptive_options(adaptive: bool, adaptation: str, step_size: float | None,
+                            forgetting_factor: float | None) -> None:
+    """Refuse adaptation options that the chosen (or no) adaptation does not use."""
+    for value, option, method in ((step_size, "--step-size", "output-error"),
+                                  (forgetting_factor, "--forgetting-factor", "rwls")):
+        if value is None:
+            continue
+        if not adaptive:
+            raise click.UsageError(f"{option} needs --adaptive")
+        if adaptation != method:
+            raise click.UsageError(f"{option} belongs to --adaptation {method}; got "
+                                   f"--adaptation {adaptation}")
+
+
+def _adaptive_feedforward(loop, adaptation: str, step_size: float | None,
+                          forgetting_factor: float | None):
+    """The adaptive inverse of the loop's PI model, saturated at the plant's input range."""
+    from ..control import AdaptiveInverseFeedforward, OutputErrorInverseFeedforward
+    from ..errors import ConfigError
+    from ..models import PIModel, StopPIModel
+
+    model = loop.model
+    if loop.role == "forward" and isinstance(model, PIModel):
+        model = model.inverse()
+    if not isinstance(model, StopPIModel):
+        raise ConfigError(f"--adaptive needs a PI model file (an identified stop inverse or a "
+                          f"forward PI model); {loop.model_path} holds a "
+                          f"{type(loop.model).__name__}")
+    lo, hi = loop.input_range
+    if adaptation == "rwls":
+        return AdaptiveInverseFeedforward(
+            model, forgetting_factor=0.9999 if forgetting_factor is None else forgetting_factor,
+            u_min=lo, u_max=hi)
+    return OutputErrorInverseFeedforward(model, step_size=0.025 if step_size is None
+                                         else step_size, u_min=lo, u_max=hi)
+
+
+def _drifting_msma(factor: float, n_samples: int, ts: float, seed: int):
+    """The MSMA actuator whose temperature_factor ramps 1 -> ``factor`` over the run."""
+    from ..plants import msma_temperature_drift, ramp_schedule
+
+    steps = min(_DRIFT_STEPS, n_samples - 1)
+    factors, starts = ramp_schedule(1.0, factor, 0, n_samples - 1, steps)
+    return msma_temperature_drift(factors, starts, sample_time=ts, seed=seed)
+
+
 @click.command(short_help="Open-loop or hybrid control of a plant with a model file.")
 @click.option("--plant", "plant_name", type=click.Choice(list(PLANTS)), default="msma",
               show_default=True,
@@ -153,13 +202,30 @@ def _disturbance(spec: float | Path | None, t: np.ndarray, ts: float,
               help="PID Ki [input unit / (output unit s)].")
 @click.option("--kd", default=0.0, show_default=True, type=Finite(),
               help="PID Kd [input unit s / output unit].")
+@click.option("--adaptive", is_flag=True,
+              help="Adapt the inverse online from u and the measured y (a PI model file: an "
+                   "identified stop inverse, or a forward PI model inverted exactly).")
+@click.option("--adaptation", type=click.Choice(_ADAPTATIONS), default="output-error",
+              show_default=True,
+              help="With --adaptive: output-error (NLMS on the tracking error, "
+                   "OutputErrorInverseFeedforward) or rwls (direct-inverse RWLS, "
+                   "AdaptiveInverseFeedforward).")
+@click.option("--step-size", default=None, type=Finite(min=0, max=2, min_open=True,
+                                                      max_open=True),
+              help="Step size mu of --adaptation output-error, in (0, 2) [default: 0.025].")
+@click.option("--forgetting-factor", default=None,
+              type=Finite(min=0, max=1, min_open=True),
+              help="Forgetting factor of --adaptation rwls, in (0, 1] [default: 0.9999].")
+@click.option("--drift", default=None, type=Finite(min=0, max=1, min_open=True),
+              help="--plant msma only: the temperature_factor ramps from 1 to this value "
+                   f"over the run (a staircase of {_DRIFT_STEPS} steps).")
 @click.option("--skip", default=0, show_default=True, type=click.IntRange(min=0),
               help="Samples skipped at the start of the metrics window.")
 @click.option("--out", "out_dir", required=True,
               type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
 def simulate(plant_name, controller_name, model_path, reference_spec, amplitude, minimum,
              frequency, duration, sample_time, disturbance_spec, seed, gains_path, kp, ki, kd,
-             skip, out_dir) -> None:
+             adaptive, adaptation, step_size, forgetting_factor, drift, skip, out_dir) -> None:
     """Simulate open-loop or hybrid control; print the metrics, write simulation.png and
     signals.csv."""
     from ..gains_io import load_gains
@@ -174,6 +240,9 @@ def simulate(plant_name, controller_name, model_path, reference_spec, amplitude,
     gains = None if gains_path is None else load_gains(gains_path)
     if gains is not None and controller_name != "hybrid":
         raise click.UsageError("--gains needs --controller hybrid")
+    _check_adaptive_options(adaptive, adaptation, step_size, forgetting_factor)
+    if drift is not None and plant_name != "msma":
+        raise click.UsageError(f"--drift needs --plant msma; got --plant {plant_name}")
     ts = _sample_time(reference, sample_time, gains)
     if reference is None:
         check_run_size(duration / ts, what=f"simulate with {duration / ts:.3g} samples "
@@ -193,21 +262,27 @@ def simulate(plant_name, controller_name, model_path, reference_spec, amplitude,
         reference = (ref.t, ref.values)
     t, yd = reference
     d = _disturbance(disturbance, t, ts, seed)
+    plant = loop.plant if drift is None else _drifting_msma(drift, t.size, ts, seed + 1)
+    feedforward = (loop.feedforward if not adaptive else
+                   _adaptive_feedforward(loop, adaptation, step_size, forgetting_factor))
+    prefix = f"adaptive ({adaptation}) " if adaptive else ""
     if controller_name == "open-loop":
-        controller = loop.feedforward
-        label = "open-loop"
+        controller = feedforward
+        label = f"{prefix}open-loop"
     elif gains is not None:
         loop.check_gains_units(gains, gains_path)
         controller = loop.hybrid(gains["kp"], gains["ki"], gains["kd"], ts, form=gains["form"],
                                  anti_windup=gains["anti_windup"],
-                                 tracking_time=gains["tracking_time"])
-        label = f"hybrid (gains of {gains_path})"
+                                 tracking_time=gains["tracking_time"], feedforward=feedforward)
+        label = f"{prefix}hybrid (gains of {gains_path})"
     else:
-        controller = loop.hybrid(kp, ki, kd, ts)
-        label = "hybrid"
-    result = run(loop.plant, controller, yd, d, sample_time=ts, start=skip)
+        controller = loop.hybrid(kp, ki, kd, ts, feedforward=feedforward)
+        label = f"{prefix}hybrid"
+    drifting = "" if drift is None else f" (temperature_factor 1 -> {drift:g})"
+    result = run(plant, controller, yd, d, sample_time=ts, start=skip)
     unit = result.output_unit
-    click.echo(f"{label} control of {plant_name} with the {loop.role} model {model_path}, "
+    click.echo(f"{label} control of {plant_name}{drifting} with the {loop.role} model "
+               f"{model_path}, "
                f"{t.size} samples, reference {yd.min():.4g} to {yd.max():.4g} {unit}"
                + (" (DIVERGED)" if result.diverged else ""))
     for name, value in result.metrics.items():
