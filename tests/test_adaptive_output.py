@@ -39,9 +39,11 @@ def test_clamp_keeps_every_cumulative_slope_positive():
 def test_without_adaptation_equals_the_fixed_inverse():
     inv = MODEL.inverse()
     r = _r(3, 600)
-    ff = OutputErrorInverseFeedforward(inv, min_swing=10.0)
-    res = _sim(PIPlant(DRIFTED), ff, r)
-    np.testing.assert_allclose(res.u, hc.InverseFeedforward(inv).signal(r), atol=1e-12)
+    fixed = hc.InverseFeedforward(inv).signal(r)
+    for kw in (dict(min_swing=10.0), dict(hold=0)):  # no reversal counted / never on
+        ff = OutputErrorInverseFeedforward(inv, **kw)
+        res = _sim(PIPlant(DRIFTED), ff, r)
+        np.testing.assert_allclose(res.u, fixed, atol=1e-12)
 
 
 def test_learns_a_drifted_pi_plant():
@@ -114,12 +116,12 @@ def test_options_are_validated():
                     (dict(plant_lag=-1.0), "plant_lag"),
                     (dict(normalisation=0.0), "normalisation"),
                     (dict(dead_zone=-1e-3), "dead_zone"), (dict(min_slope=0.0), "min_slope"),
-                    (dict(min_swing=0.0), "min_swing"), (dict(hold=0), "hold"),
+                    (dict(min_swing=0.0), "min_swing"), (dict(hold=-1), "hold"),
                     (dict(u_min=1.0, u_max=0.0), "u_min, u_max"),
                     (dict(output_band=(1.0, 0.0)), "output_band")):
         with pytest.raises(ValidationError, match=msg):
             OutputErrorInverseFeedforward(inv, **kw)
     # the limits from the inside
-    OutputErrorInverseFeedforward(inv, step_size=1.999, plant_lag=0.0, dead_zone=0.0, hold=1)
+    OutputErrorInverseFeedforward(inv, step_size=1.999, plant_lag=0.0, dead_zone=0.0, hold=0)
     with pytest.raises(TypeError, match="StopPIModel or PIModel"):
         OutputErrorInverseFeedforward(hc.MSMAActuator())

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from hystcomp.cli import main
@@ -22,6 +23,11 @@ from hystcomp.reproduce.outputs import MARKER, output_names
     ("[tuning]\nbounds_low = [3.0, 0.0, 0.0]\n", r"tuning.bounds_low\[0\] must be < "),
     ("seed = -1\n", r"config key seed must be an integer >= 0; got -1"),
     ("[plant\n", r"c.toml: invalid TOML: .* \(at line 1, column 7\)"),
+    ("[drift]\nfinal_factor = 0\n", r"config key drift.final_factor must be a number > 0"),
+    ("[drift]\nfinal_factor = 1.01\n", r"config key drift.final_factor must be .* <= 1"),
+    ("[drift]\nwindow_periods = 20\n", r"drift.window_periods must be < the drift run's 20"),
+    ("quick = true\n[drift]\nwindow_periods = 8\n", r"drift.window_periods must be < .* 8"),
+    ("[drift]\nstep_size = 2.0\n", r"config key drift.step_size must be"),
 ])
 def test_bad_config_is_refused_naming_the_key(tmp_path, text, message):
     path = tmp_path / "c.toml"
@@ -63,15 +69,20 @@ def test_cli_writes_every_output(tmp_path, capsys):
     assert main(["reproduce", "--quick", "--out", str(out)]) == 0
     names = {p.name for p in out.iterdir()}
     for stem in ("fig03_stop_operator", "fig07_compensation_signal", "fig12_open_loop_disturbed_tracking",
-                 "fig18_hybrid_disturbed_error", "pso_convergence"):
+                 "fig18_hybrid_disturbed_error", "pso_convergence", "drift_weights",
+                 "drift_error"):
         assert {stem + ".png", stem + ".svg"} <= names
-    assert len([n for n in names if n.endswith(".png")]) == 14
+    assert len([n for n in names if n.endswith(".png")]) == 16
     res = json.loads((out / "results.json").read_text())
     for name in SCENARIOS:
         s = res["scenarios"][name]
         assert s["mse_unit"] == "mm^2" and s["mse"] == pytest.approx(s["rmse"] ** 2)
     assert res["config"]["quick"] is True and set(res["seeds"]) >= {"plant_noise", "interference"}
     report = (out / "report.md").read_text()
+    assert "## Drift: fixed against adaptive inverse" in report
+    assert set(res["drift"]["adaptive_over_fixed"]) == {"drift / open loop", "drift / hybrid",
+                                                        "no drift / open loop",
+                                                        "no drift / hybrid"}
     assert "0.67 %" in report and "![fig14_hybrid_tracking](fig14_hybrid_tracking.png)" in report
     assert "hybrid_disturbed" in capsys.readouterr().out
     # the marker lists exactly the files written, so a later run knows which files are its own
@@ -118,7 +129,7 @@ def test_user_files_are_never_removed_or_overwritten(tmp_path):
     assert not (out / "fig99_retired.png").exists()
     # a file named like an output that the marker does not list is refused even with --force
     (out / MARKER).unlink()
-    with pytest.raises(ValidationError, match=r"res/fig03_stop_operator.png was not written by hystcomp"):
+    with pytest.raises(ValidationError, match=r"res/\w+\.png was not written by hystcomp"):
         prepare_outputs(out, force=True)
     # an unreadable marker lists nothing: every file counts as the user's
     (out / MARKER).write_bytes(b"\xff\x00")
@@ -149,3 +160,18 @@ def test_study_shows_scenario_table_and_error_rate_figure(quick_study):
     fig = quick_study.plot()
     assert isinstance(fig, Figure) and fig.axes[0].get_ylabel() == "error rate [%]"
     assert len(fig.axes[0].patches) == len(quick_study.simulations)
+
+
+def test_drift_section_adaptive_beats_fixed_under_drift(quick_study):
+    # quick run: 8 periods of the 1 -> 0.85 ramp, error rate over the last 5
+    drift = quick_study.drift
+    assert drift.ratio("drift", "open loop") <= 0.5
+    assert drift.ratio("no drift", "open loop") <= 1.1
+    assert drift.ratio("no drift", "hybrid") <= 1.1
+    res = results_dict(quick_study)["drift"]
+    assert res["adaptive_over_fixed"]["drift / open loop"] == drift.ratio("drift", "open loop")
+    assert res["schedule"]["temperature_factor"][-1] == pytest.approx(0.85)
+    # the replayed weights keep every cumulative slope positive (an invertible inverse)
+    w = drift.weights
+    slopes = w[:, 0:1] + np.cumsum(w[:, -2:0:-1], axis=1)
+    assert np.all(slopes > 0.0)

@@ -30,7 +30,8 @@ def _starting_inverse(inverse_model, owner: str) -> StopPIModel:
 
 
 def _monitor_options(thresholds: np.ndarray, min_swing, hold, u_min, u_max, output_band,
-                     owner: str) -> tuple[float, float, float, float, tuple[float, float]]:
+                     owner: str, least_hold: int = 1
+                     ) -> tuple[float, float, float, float, tuple[float, float]]:
     """Checked ``(min_swing, hold, u_min, u_max, output_band)`` of an adaptive inverse; the
     default swing is twice the smallest positive threshold, ``hold`` may be ``inf``."""
     if min_swing is None:
@@ -40,7 +41,8 @@ def _monitor_options(thresholds: np.ndarray, min_swing, hold, u_min, u_max, outp
                                   "threshold is 0; pass it")
         min_swing = 2.0 * float(positive[0])
     swing = as_float(min_swing, "min_swing", owner, low=0.0, low_open=True)
-    hold_v = math.inf if hold == math.inf else float(as_int(hold, "hold", owner, low=1))
+    hold_v = math.inf if hold == math.inf else float(as_int(hold, "hold", owner,
+                                                             low=least_hold))
     lo = -math.inf if u_min is None else as_float(u_min, "u_min", owner)
     hi = math.inf if u_max is None else as_float(u_max, "u_max", owner)
     if not lo < hi:
@@ -306,7 +308,9 @@ class OutputErrorInverseFeedforward(CompiledController):
     min_slope : float, default 1e-3
         :math:`\\epsilon > 0` of the clamp (input unit per output unit).
     min_swing, hold, u_min, u_max, output_band
-        As in :class:`AdaptiveInverseFeedforward` (``hold`` defaults to 10,000 samples).
+        As in :class:`AdaptiveInverseFeedforward` (``hold`` defaults to 10,000 samples;
+        ``hold = 0`` never adapts: the fixed inverse in the same kernel, equal to
+        :class:`InverseFeedforward` of the same model up to round-off).
 
     Notes
     -----
@@ -340,7 +344,7 @@ class OutputErrorInverseFeedforward(CompiledController):
         self.min_slope = as_float(min_slope, "min_slope", _OE, low=0.0, low_open=True)
         (self.min_swing, self.hold, self.u_min, self.u_max,
          self.output_band) = _monitor_options(self.thresholds, min_swing, hold, u_min, u_max,
-                                              output_band, _OE)
+                                              output_band, _OE, least_hold=0)
         lag = 0.0 if self.plant_lag == 0.0 else math.exp(-1.0 / self.plant_lag)
         self._options = np.array([self.step_size, self.normalisation, self.dead_zone,
                                   self.min_slope, self.min_swing, self.hold, self.u_min,

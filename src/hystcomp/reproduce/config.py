@@ -122,6 +122,16 @@ RULES: dict[str, Rule] = {
     "quick_overrides.identification_n_operators": Rule(int, low=1, high=20000),
     "quick_overrides.reference_samples": Rule(int, low=10),
     "quick_overrides.tuning_max_iter": Rule(int, low=1),
+    "drift.n_operators": Rule(int, low=1, high=2000),
+    "drift.final_factor": Rule(float, low=0, low_open=True, high=1),
+    "drift.steps": Rule(int, low=1),
+    "drift.periods": _pos(),
+    "drift.frequency": _pos(),
+    "drift.amplitude": _pos(),
+    "drift.offset": _nonneg(),
+    "drift.window_periods": _pos(),
+    "drift.step_size": Rule(float, low=0, low_open=True, high=1.99),
+    "quick_overrides.drift_periods": _pos(),
 }
 
 
@@ -227,6 +237,14 @@ def _check_together(cfg: dict[str, Any]) -> None:
         raise ConfigError(f"config key interference.hold_time must be >= plant.sample_time = "
                           f"{ts!r} (one random knot per sample at most); got "
                           f"{cfg['interference']['hold_time']!r}")
+    dc = cfg["drift"]
+    drift_periods = quick["drift_periods"] if quick else dc["periods"]
+    if not dc["window_periods"] < drift_periods:
+        raise ConfigError(f"config key drift.window_periods must be < the drift run's "
+                          f"{drift_periods!r} periods; got {dc['window_periods']!r}")
+    if not dc["steps"] < drift_periods / dc["frequency"] / ts:
+        raise ConfigError(f"config key drift.steps must be fewer than the drift run's samples; "
+                          f"got {dc['steps']!r}")
     excitation = ic["excitation_periods"] / ic["excitation_frequency"] / ts
     needed = (fit_bytes(excitation, n_ops) + signal_bytes(excitation)
               + signal_bytes(samples, tc["n_particles"]))

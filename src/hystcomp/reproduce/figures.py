@@ -16,6 +16,7 @@ import numpy as np
 from ..control.plotting import plot_error, plot_tracking
 from ..operators import StopOperator
 from ..tuning.plotting import plot_convergence
+from .drift import DRIFT_FIGURES
 
 
 def _figure(title: str):
@@ -109,6 +110,7 @@ _FIGURES = dict(sorted({
         cost_label="tracking MSE [mm²]"),
     **{f"fig{n:02d}_{scenario}_{kind}": _scenario_figure(kind, scenario, title)
        for n, scenario, kind, title in _SCENARIO_FIGURES},
+    **DRIFT_FIGURES,
 }.items()))
 
 #: The file stems of :func:`all_figures`, known before the study runs.

@@ -10,6 +10,7 @@ from typing import Any
 from .._atomic import OutputSet
 from .._version import __version__
 from ..errors import ValidationError
+from .drift import drift_markdown, drift_results
 from .figures import FIGURE_STEMS, all_figures
 from .pipeline import SCENARIOS, Study
 
@@ -59,6 +60,7 @@ def results_dict(study: Study) -> dict[str, Any]:
         "gains_units": ["T/mm", "T/(mm s)", "T s/mm"],
         "gains": study.gains,
         "tuning": tuning,
+        "drift": drift_results(study.drift),
         "seeds": study.seeds,
         "versions": _versions(),
         "config": study.config,
@@ -128,7 +130,7 @@ def report_markdown(study: Study, res: dict, figures: list[str]) -> str:
         "0.02 mm\" is modelled as random knots every "
         f"{study.config['interference']['hold_time']:g} s, interpolated linearly, added to "
         "the output; white per-sample noise could not be rejected by any feedback.",
-        "", "## Figures", "",
+        "", *drift_markdown(study.drift), "## Figures", "",
     ]
     lines += [f"### {stem}\n\n![{stem}]({stem}.png)\n" for stem in figures]
     lines += ["## Timings", "", "| stage | s |", "|---|---|"]

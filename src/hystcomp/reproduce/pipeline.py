@@ -22,6 +22,7 @@ from ..identification import FitResult
 from ..signals import Disturbance, Signal
 from ..simulate import SimulationResult, simulate
 from ..tuning import TuningResult, closed_loop_objective, crossover_pso, pso
+from .drift import run_drift
 from .setup import gain_bounds, identify, make_hybrid, make_interference, make_plant, make_reference
 
 __all__ = ["Study", "run_study", "SCENARIOS"]
@@ -57,6 +58,7 @@ class Study(RichDisplay):
     gains: dict[str, list[float]] = field(default_factory=dict)
     tuning: dict[str, TuningResult] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+    drift: Any = None  #: the drift section (:class:`hystcomp.reproduce.drift.DriftStudy`)
 
     def _summary_rows(self) -> list[tuple[str, str, str]]:
         rows = []
@@ -91,6 +93,7 @@ def _effective(cfg: dict[str, Any]) -> dict[str, Any]:
         c["identification"]["n_operators"] = q["identification_n_operators"]
         c["reference"]["samples"] = q["reference_samples"]
         c["tuning"]["max_iter"] = q["tuning_max_iter"]
+        c["drift"]["periods"] = q["drift_periods"]
     return c
 
 
@@ -170,4 +173,8 @@ def run_study(config: dict[str, Any], progress: Callable[[str], None] | None = N
         if name.startswith("hybrid"):
             run(name, hybrid(study.gains[label]))
     timings["hybrid"] = time.perf_counter() - t0
+    say("drift: fixed against adaptive inverse")
+    t0 = time.perf_counter()
+    study.drift = run_drift(cfg, data, seeds["plant_noise"])
+    timings["drift"] = time.perf_counter() - t0
     return study
