@@ -63,6 +63,9 @@ def test_tutorial_runs_and_shows_tables_and_figures(with_data, tmp_path):
     assert all("<table>" in h and "data:image/png;base64," in h for h in html)
     text = _text(nb)
     assert "error rate: open loop" in text
+    # the drift section: the adaptive inverse at most half the fixed one's error rate
+    rates = text.split("last 5 periods: fixed ")[1].split(" %, adaptive ")
+    assert float(rates[1].split()[0]) <= 0.5 * float(rates[0])
     if shared:
         max_e = float(text.split("max |e| = ")[1].split()[0])
         assert max_e <= 1e-9 * 40           # round-off against the ~40 um range
