@@ -41,3 +41,26 @@ class PythonPIPlant:
         x = min(self.input_range[1], max(self.input_range[0], u))
         y, self._z = self.model.step(x, self._z)
         return y
+
+
+def stream(controller, plant, reference) -> np.ndarray:
+    """The commands of ``controller.step`` against ``plant.step`` over ``reference`` from a
+    reset, with the measurement of :func:`hystcomp.simulate.simulate` (``r[0]`` first, then
+    the previous output)."""
+    controller.reset()
+    plant.reset()
+    ym, u = float(reference[0]), []
+    for rk in reference:
+        u.append(controller.step(float(rk), ym))
+        ym = plant.step(u[-1])
+    return np.array(u)
+
+
+def reversals_and_holds(n: int = 1_000_000, block: int = 50_000, period: int = 2000
+                        ) -> np.ndarray:
+    """``0.8 - 0.7 cos(2 pi k / period)`` in every other block of ``block`` samples and the
+    constant 0.6 in the blocks between (long stretches without excitation)."""
+    t = np.arange(n)
+    r = 0.8 - 0.7 * np.cos(2 * np.pi * t / period)
+    r[(t // block) % 2 == 1] = 0.6
+    return r

@@ -9,6 +9,8 @@ from hystcomp.errors import ValidationError
 from hystcomp.models import PIModel, StopPIModel
 from hystcomp.plants import PIPlant, ScheduledPlant, msma_temperature_drift, ramp_schedule
 
+from ._plants_for_tests import reversals_and_holds, stream
+
 
 def _sim(plant, controller, r, **kw):
     """A run of the rate-independent PI plants at a nominal 1 s sample time."""
@@ -108,13 +110,7 @@ def test_streaming_equals_the_loop_and_replay_gives_the_weights():
     ad = AdaptiveInverseFeedforward(model.inverse(), forgetting_factor=0.999,
                                     initial_covariance=1.0, min_swing=0.2)
     res = _sim(plant, ad, r)
-    ad.reset()
-    plant.reset()
-    ym, u = float(r[0]), []
-    for rk in r:
-        u.append(ad.step(float(rk), ym))
-        ym = plant.step(u[-1])
-    assert np.array_equal(np.array(u), res.u)
+    assert np.array_equal(stream(ad, plant, r), res.u)
     ymeas = np.concatenate(([r[0]], res.y[:-1]))
     k, w = ad.replay(r, ymeas, every=100)
     assert k.tolist() == list(range(0, 1200, 100))
@@ -138,10 +134,8 @@ def test_long_run_with_constant_stretches_stays_bounded():
     # 1e6 samples: reversing stretches alternate with long constant setpoints (with noise);
     # lambda < 1 would wind P up without the freeze and the trace cap
     rng = np.random.default_rng(5)
-    n, block = 1_000_000, 50_000
-    t = np.arange(n)
-    r = 0.8 - 0.7 * np.cos(2 * np.pi * t / 2000)
-    r[(t // block) % 2 == 1] = 0.6
+    n = 1_000_000
+    r = reversals_and_holds(n)
     model = PIModel(1.0, [0.0, 0.1, 0.3], [0.5, 0.3, 0.2])
     plant = PIPlant(PIModel(0.8, [0.0, 0.1, 0.3], [0.4, 0.24, 0.16]), noise_rms=1e-3,
                     seed=rng)

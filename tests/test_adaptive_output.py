@@ -9,6 +9,8 @@ from hystcomp.errors import ValidationError
 from hystcomp.models import PIModel, StopPIModel
 from hystcomp.plants import PIPlant
 
+from ._plants_for_tests import reversals_and_holds, stream
+
 MODEL = PIModel(1.0, [0.0, 0.1, 0.3], [0.5, 0.3, 0.2])
 DRIFTED = PIModel(0.8, [0.0, 0.1, 0.3], [0.4, 0.24, 0.16])  # 0.8 x the model's weights
 
@@ -61,13 +63,7 @@ def test_streaming_equals_the_loop_and_replay_gives_the_weights():
     r = _r(4, 1200)
     ff = OutputErrorInverseFeedforward(MODEL.inverse(), step_size=0.5, min_swing=0.2)
     res = _sim(plant, ff, r)
-    ff.reset()
-    plant.reset()
-    ym, u = float(r[0]), []
-    for rk in r:
-        u.append(ff.step(float(rk), ym))
-        ym = plant.step(u[-1])
-    assert np.array_equal(np.array(u), res.u)
+    assert np.array_equal(stream(ff, plant, r), res.u)
     ymeas = np.concatenate(([r[0]], res.y[:-1]))
     k, w = ff.replay(r, ymeas, every=100)
     assert k.tolist() == list(range(0, 1200, 100))
@@ -79,10 +75,8 @@ def test_streaming_equals_the_loop_and_replay_gives_the_weights():
 
 def test_long_run_with_constant_stretches_stays_bounded_and_invertible():
     rng = np.random.default_rng(5)
-    n, block = 1_000_000, 50_000
-    t = np.arange(n)
-    r = 0.8 - 0.7 * np.cos(2 * np.pi * t / 2000)
-    r[(t // block) % 2 == 1] = 0.6
+    n = 1_000_000
+    r = reversals_and_holds(n)
     plant = PIPlant(DRIFTED, noise_rms=1e-3, seed=rng)
     ff = OutputErrorInverseFeedforward(MODEL.inverse(), step_size=0.5, min_swing=0.2,
                                        hold=3000, dead_zone=1e-3)

@@ -163,6 +163,15 @@ def _project(theta, n, eps_a, S, k, f):
 
 
 @nb.njit(cache=True)
+def _command(v, o, state):
+    """``u = sat(v)`` to ``[o[6], o[7]]``, stored in slot 0, slot 1 set (a command issued)."""
+    u = saturate(v, o[6], o[7])
+    state[0] = u
+    state[1] = 1.0
+    return u
+
+
+@nb.njit(cache=True)
 def adaptive_inverse_step(r, y, params, state):
     """One sample of the adaptive stop-form inverse (module docstring)."""
     thresholds, o = params[1]
@@ -198,10 +207,7 @@ def adaptive_inverse_step(r, y, params, state):
     v = 0.0
     for i in range(m):
         v += phi[i] * theta[i]
-    u = saturate(v, o[6], o[7])
-    state[0] = u
-    state[1] = 1.0
-    return u
+    return _command(v, o, state)
 
 
 @nb.njit(cache=True)
@@ -229,13 +235,10 @@ OUTPUT_ERROR_NHEAD = 10
 
 @nb.njit(cache=True)
 def output_error_layout(n):
-    """Offsets of (stops of r, theta, chi, psi, end) for ``n`` thresholds."""
-    m = n + 2
-    er = OUTPUT_ERROR_NHEAD
-    th = er + n
-    ch = th + m
-    ps = ch + m
-    return er, th, ch, ps, ps + m
+    """Offsets of (stops of r, theta, chi, psi, end) for ``n`` thresholds (vectors of
+    ``n + 2`` after the stops)."""
+    th = OUTPUT_ERROR_NHEAD + n
+    return OUTPUT_ERROR_NHEAD, th, th + (n + 2), th + 2 * (n + 2), th + 3 * (n + 2)
 
 
 @nb.njit(cache=True)
@@ -306,10 +309,7 @@ def output_error_step(r, y, params, state):
     for i in range(m):
         psi[i] = c * psi[i] + (1.0 - c) * chi[i]
         v += chi[i] * theta[i]
-    u = saturate(v, o[6], o[7])
-    state[0] = u
-    state[1] = 1.0
-    return u
+    return _command(v, o, state)
 
 
 @nb.njit(cache=True)

@@ -62,7 +62,44 @@ def _monitor_options(thresholds: np.ndarray, min_swing, hold, u_min, u_max, outp
 
 
 
-class AdaptiveInverseFeedforward(CompiledController):
+class _AdaptiveStopInverse(CompiledController):
+    """What both adaptive stop-form inverses share: the kernel record, no tunable
+    parameters, the diagnostics counters and the current inverse as a model. Subclasses set
+    :attr:`_kernel_step` and :attr:`_counter_slots` and define ``_initial_state`` and
+    ``weights``."""
+
+    open_loop = False
+    _kernel_step = None
+    _counter_slots: tuple[tuple[str, int], ...] = ()
+
+    def kernel(self) -> Kernel:
+        """The adaptive inverse's kernel (:mod:`hystcomp._kernels.adaptive`)."""
+        return Kernel(type(self)._kernel_step,
+                      (np.zeros(0), (self.thresholds.copy(), self._options.copy())),
+                      self._initial_state())
+
+    def with_params(self, theta):
+        """Itself (no tunable parameters; ``theta`` must be empty)."""
+        self._theta(theta)
+        return self
+
+    def counters(self, state: np.ndarray | None = None) -> dict[str, int]:
+        """Diagnostics counters of the streaming state (or of ``state``): samples updated,
+        skipped by the dead zone and frozen (no excitation), and for RWLS the rejected
+        updates and the updates whose covariance the trace cap scaled."""
+        st = self._state if state is None else state
+        return {name: int(st[i]) for name, i in self._counter_slots}
+
+    def model(self, state: np.ndarray | None = None) -> StopPIModel:
+        """The current inverse as a :class:`StopPIModel` (same thresholds and units)."""
+        w = self.weights(state)
+        n = self.thresholds.size
+        m = self.inverse_model
+        return StopPIModel(float(w[0]), self.thresholds, w[1:n + 1], float(w[n + 1]),
+                           input_unit=m.input_unit, output_unit=m.output_unit)
+
+
+class AdaptiveInverseFeedforward(_AdaptiveStopInverse):
     """Inverse feedforward whose stop-form weights RWLS with forgetting adapts in the loop.
 
     .. math::
@@ -139,9 +176,12 @@ class AdaptiveInverseFeedforward(CompiledController):
     1.25
     """
 
-    open_loop = False
     #: State slot of the last applied command (see Notes).
     applied_command_index = 0
+    _kernel_step = _ka.adaptive_inverse_step
+    _counter_slots = (("updates", _ka.UPDATES), ("dead_zone", _ka.DEAD_ZONE),
+                      ("frozen", _ka.FROZEN), ("rejected", _ka.REJECTED),
+                      ("trace_clips", _ka.CLIPS))
 
     def __init__(self, inverse_model: StopPIModel, *, forgetting_factor: float = 0.9999,
                  initial_covariance: float = 1e-2, max_trace: float | None = None,
@@ -187,17 +227,6 @@ class AdaptiveInverseFeedforward(CompiledController):
         state[s:end] = (np.eye(m) * self.initial_covariance).ravel()
         return state
 
-    def kernel(self) -> Kernel:
-        """The adaptive inverse's kernel (:mod:`hystcomp._kernels.adaptive`)."""
-        return Kernel(_ka.adaptive_inverse_step,
-                      (np.zeros(0), (self.thresholds.copy(), self._options.copy())),
-                      self._initial_state())
-
-    def with_params(self, theta) -> "AdaptiveInverseFeedforward":
-        """Itself (no tunable parameters; ``theta`` must be empty)."""
-        self._theta(theta)
-        return self
-
     # -- the streaming state -------------------------------------------------------------
     def _slices(self, state: np.ndarray | None):
         st = self._state if state is None else state
@@ -216,23 +245,6 @@ class AdaptiveInverseFeedforward(CompiledController):
         S = S + np.triu(S, 1).T
         k = st[kp:g]
         return st[12] * (S - np.outer(k, k))
-
-    def counters(self, state: np.ndarray | None = None) -> dict[str, int]:
-        """Samples updated, skipped by the dead zone, frozen (no excitation), rejected by
-        RWLS, and updates whose covariance the trace cap scaled."""
-        st, _ = self._slices(state)
-        return {name: int(st[i]) for name, i in
-                (("updates", _ka.UPDATES), ("dead_zone", _ka.DEAD_ZONE),
-                 ("frozen", _ka.FROZEN), ("rejected", _ka.REJECTED),
-                 ("trace_clips", _ka.CLIPS))}
-
-    def model(self, state: np.ndarray | None = None) -> StopPIModel:
-        """The current inverse as a :class:`StopPIModel` (same thresholds and units)."""
-        w = self.weights(state)
-        n = self.thresholds.size
-        m = self.inverse_model
-        return StopPIModel(float(w[0]), self.thresholds, w[1:n + 1], float(w[n + 1]),
-                           input_unit=m.input_unit, output_unit=m.output_unit)
 
     def replay(self, reference, measurement, applied=None, *, every: int = 1
                ) -> tuple[np.ndarray, np.ndarray]:
@@ -266,7 +278,7 @@ class AdaptiveInverseFeedforward(CompiledController):
 _OE = "OutputErrorInverseFeedforward"
 
 
-class OutputErrorInverseFeedforward(CompiledController):
+class OutputErrorInverseFeedforward(_AdaptiveStopInverse):
     """Adaptive inverse feedforward that adapts on the tracking error in the output.
 
     .. math::
@@ -326,7 +338,9 @@ class OutputErrorInverseFeedforward(CompiledController):
     1.25
     """
 
-    open_loop = False
+    _kernel_step = _ka.output_error_step
+    _counter_slots = (("updates", _ka.UPDATES), ("dead_zone", _ka.DEAD_ZONE),
+                      ("frozen", _ka.FROZEN))
 
     def __init__(self, inverse_model: StopPIModel, *, step_size: float = 0.025,
                  plant_lag: float = 15.0, normalisation: float = 1e-6, dead_zone: float = 0.0,
@@ -362,17 +376,6 @@ class OutputErrorInverseFeedforward(CompiledController):
         state[th + n + 1] = m.offset
         return state
 
-    def kernel(self) -> Kernel:
-        """The kernel :func:`hystcomp._kernels.adaptive.output_error_step`."""
-        return Kernel(_ka.output_error_step,
-                      (np.zeros(0), (self.thresholds.copy(), self._options.copy())),
-                      self._initial_state())
-
-    def with_params(self, theta) -> "OutputErrorInverseFeedforward":
-        """Itself (no tunable parameters; ``theta`` must be empty)."""
-        self._theta(theta)
-        return self
-
     def slopes(self, state: np.ndarray | None = None) -> np.ndarray:
         """:math:`\\theta = [P_0, .., P_n, c]` (of the streaming state, or of ``state``)."""
         st = self._state if state is None else state
@@ -383,21 +386,6 @@ class OutputErrorInverseFeedforward(CompiledController):
         """The stop-form weights ``[a, b_1..b_n, c]``: :math:`a = P_n`,
         :math:`b_j = P_{j-1} - P_j`."""
         return _stop_weights(self.slopes(state))
-
-    def counters(self, state: np.ndarray | None = None) -> dict[str, int]:
-        """Samples updated, skipped by the dead zone, and frozen (no excitation)."""
-        st = self._state if state is None else state
-        return {name: int(st[i]) for name, i in
-                (("updates", _ka.UPDATES), ("dead_zone", _ka.DEAD_ZONE),
-                 ("frozen", _ka.FROZEN))}
-
-    def model(self, state: np.ndarray | None = None) -> StopPIModel:
-        """The current inverse as a :class:`StopPIModel` (same thresholds and units)."""
-        w = self.weights(state)
-        n = self.thresholds.size
-        m = self.inverse_model
-        return StopPIModel(float(w[0]), self.thresholds, w[1:n + 1], float(w[n + 1]),
-                           input_unit=m.input_unit, output_unit=m.output_unit)
 
     def replay(self, reference, measurement, *, every: int = 1
                ) -> tuple[np.ndarray, np.ndarray]:
