@@ -12,7 +12,8 @@ the output-error adaptive inverse (:class:`OutputErrorInverseFeedforward`, the d
 and the direct-inverse RWLS (:class:`AdaptiveInverseFeedforward`), and the ratios adaptive /
 fixed (targets: <= 0.5 with drift, <= 1.1 without).
 
-Run: ``PYTHONPATH=src python examples/adaptive_drift.py [OPERATORS]``.
+Run: ``PYTHONPATH=src python examples/adaptive_drift.py [OPERATORS [KP KI]]`` (the PID gains
+of the hybrid, default 0.3 and 200).
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ ADAPTIVE = {"adaptive": lambda inv: OutputErrorInverseFeedforward(inv, **LIMITS)
             "rwls": lambda inv: AdaptiveInverseFeedforward(inv, **RWLS)}
 
 
-def compare(operators: int = 30, periods: int = PERIODS) -> dict:
+def compare(operators: int = 30, periods: int = PERIODS, kp: float = 0.3,
+            ki: float = 200.0) -> dict:
     """Error rates over the last 5 periods: {scenario: {controller: percent}}."""
     ident = hc.MSMAActuator(seed=1)
     ts = ident.sample_time
@@ -45,7 +47,7 @@ def compare(operators: int = 30, periods: int = PERIODS) -> dict:
     factors, starts = ramp_schedule(1.0, 0.85, 0, n, STEPS)
     plants = {"drift": lambda: msma_temperature_drift(factors, starts, seed=2),
               "no drift": lambda: hc.MSMAActuator(seed=2)}
-    pid = hc.PID(0.3, 200.0, 0.0, ts)
+    pid = hc.PID(kp, ki, 0.0, ts)
     controllers = {"fixed open loop": lambda: hc.InverseFeedforward(inverse),
                    "fixed hybrid": lambda: hc.HybridController(inverse, pid, u_min=0.0,
                                                                u_max=0.7)}
@@ -59,9 +61,10 @@ def compare(operators: int = 30, periods: int = PERIODS) -> dict:
 
 def main() -> None:
     ops = int(sys.argv[1]) if len(sys.argv) > 1 else 30
-    res = compare(ops)
-    print(f"{ops} stop operators, {PERIODS} periods at {FREQUENCY:g} Hz, error rate over the "
-          "last 5 periods (%)")
+    kp, ki = (float(a) for a in sys.argv[2:4]) if len(sys.argv) > 3 else (0.3, 200.0)
+    res = compare(ops, kp=kp, ki=ki)
+    print(f"{ops} stop operators, {PERIODS} periods at {FREQUENCY:g} Hz, hybrid PID({kp:g}, "
+          f"{ki:g}, 0), error rate over the last 5 periods (%)")
     for scenario, rates in res.items():
         for loop in ("open loop", "hybrid"):
             f = rates[f"fixed {loop}"]
