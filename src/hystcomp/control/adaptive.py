@@ -326,6 +326,12 @@ class OutputErrorInverseFeedforward(_AdaptiveStopInverse):
 
     Notes
     -----
+    The step corrects a fraction of about :math:`\\mu g` of the output error per sample (g the
+    plant's gain): at the default, a time constant of about 20 samples on the MSMA, fast
+    against a reference period. The adaptation then also acts as feedback (the offset weight
+    integrates the error), which is why it adds little to, or degrades, a hybrid with strong
+    PID gains; a step size slow against the period adapts the shape without that loop.
+
     Cost per sample O(n) (no covariance). Contract: ``tunable = ()``, ``open_loop = False``.
     The kernel is :func:`hystcomp._kernels.adaptive.output_error_step`. Inside
     :class:`~hystcomp.control.HybridController` it adapts on the closed-loop error.

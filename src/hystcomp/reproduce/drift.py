@@ -145,7 +145,8 @@ def drift_markdown(drift: DriftStudy) -> list[str]:
 
 
 def drift_weights_figure(study):
-    """The adapted weights of the drifting open loop over time, beside the temperature."""
+    """The change of the adapted weights from their start (drifting open loop), beside the
+    temperature."""
     from matplotlib.figure import Figure
 
     drift = study.drift
@@ -153,18 +154,18 @@ def drift_weights_figure(study):
     ax = fig.add_subplot()
     ax.set_title("Drift: adaptive inverse weights (open loop)")
     ax.grid(True, alpha=0.3)
-    t, w = drift.weights_t, drift.weights
+    t, w = drift.weights_t, drift.weights - drift.weights[0]
     ax.plot(t, w[:, 1:-1], lw=0.6, color="0.6")
     ax.plot(t, w[:, 0], "b-", label="a (linear weight)")
     ax.plot(t, w[:, -1], "g-", label="c (offset)")
     ax.plot([], [], lw=0.6, color="0.6", label="$b_i$ (stop weights)")
     ax.set_xlabel("time [s]")
-    ax.set_ylabel("weight")
+    ax.set_ylabel("weight - initial weight")
     ax.legend(loc="upper left", fontsize="small")
     twin = ax.twinx()
     ts = study.config["plant"]["sample_time"]
     edges = np.append(drift.starts * ts, t[-1])
-    twin.stairs(drift.factors, edges, color="r", lw=1.0)
+    twin.stairs(drift.factors, edges, color="r", lw=1.0, baseline=None)
     twin.set_ylabel("temperature_factor", color="r")
     return fig
 
@@ -176,10 +177,14 @@ def drift_error_figure(study):
     drift = study.drift
     fig = Figure(figsize=(6.4, 4.0), layout="constrained")
     axes = fig.subplots(2, 1, sharex=True)
+    settle = int(round(1.0 / drift.settings["frequency"] / study.config["plant"]["sample_time"]))
     for ax, loop in zip(axes, ("open loop", "hybrid")):
+        top = 0.0
         for comp, colour in (("fixed", "r"), ("adaptive", "b")):
             res = drift.simulations[("drift", comp, loop)]
             ax.plot(res.t, res.e, colour, lw=0.5, label=comp)
+            top = max(top, float(np.abs(res.e[settle:]).max()))
+        ax.set_ylim(-1.2 * top, 1.2 * top)  # the start-up transient of the first period clipped
         ax.set_ylabel(f"{loop}\nerror [mm]")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize="small")
