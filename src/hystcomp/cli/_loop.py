@@ -82,13 +82,14 @@ class Loop:
         return tuple(float(v) for v in getattr(self.plant, "input_range", (-np.inf, np.inf)))
 
     def hybrid(self, kp: float, ki: float, kd: float, sample_time: float, *,
-               u_range: tuple[float, float] | None = None, **pid_options):
+               u_range: tuple[float, float] | None = None, feedforward=None, **pid_options):
         """u = sat(PI^-1[yd] + PID) saturated at ``u_range`` (default: the plant's input
-        range)."""
+        range); ``feedforward`` replaces the loop's own, e.g. an adaptive one."""
         from ..control import PID, HybridController
 
         lo, hi = self.input_range if u_range is None else u_range
-        return HybridController(self.feedforward, PID(kp, ki, kd, sample_time, **pid_options),
+        ff = self.feedforward if feedforward is None else feedforward
+        return HybridController(ff, PID(kp, ki, kd, sample_time, **pid_options),
                                 u_min=lo, u_max=hi)
 
     def gains_range(self, gains: dict, path: Path) -> tuple[float, float]:
