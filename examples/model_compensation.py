@@ -30,7 +30,10 @@ from pathlib import Path
 import numpy as np
 
 from hystcomp._kernels import models as _km
+from hystcomp._kernels import control as _kc
 from hystcomp._kernels import plants as _kp
+from hystcomp.contract import Kernel
+from hystcomp.control import InverseFeedforward, InverseLoopController
 from hystcomp.datasets import load_csv
 from hystcomp.experiments import hysteresis_excitation, record
 from hystcomp.identification import fit_pi
@@ -83,68 +86,60 @@ class FeedforwardPI:
         return min(hi, max(lo, u))
 
 
-class InverseLoop:
-    """u(k) = H^-1[r(k) + v(k)], v = kp e + ki Ts sum e: feedback through the streaming inverse.
+class PlantHysteresisInverse:
+    """Open-loop inverse of the plant's own hysteresis by bisection (benchmark only).
 
-    The inverse linearises the plant (unit gain from its input to the output, up to the
-    dynamics and the model error), so the PI gains are in output units (kp dimensionless, ki in
-    1/s) and hold over the whole loop; a feedforward-plus-PID in input units instead sees the
-    plant's slope, which is zero in the MSMA's onset dead zone (the integral winds up there and
-    overshoots when the element starts to move). The integral is frozen while the inverse sits
-    at an end of its input range in the error's direction. ``gains=None`` is the open loop.
+    A controller in the contract (``open_loop``, no tunables) whose kernel is
+    :func:`hystcomp._kernels.models.bisection_inverse_step` over ``plant.hysteresis``; its state
+    ``[hysteresis state, u(k-1)]`` starts from the plant's rest state.
     """
 
-    def __init__(self, inverse, state, gains, u_range, sample_time: float) -> None:
-        self.inverse, self.state0, self.gains = inverse, state, gains
-        self.u_range, self.ts = u_range, sample_time
-        self.reset()
+    open_loop, tunable, sample_time = True, (), None
 
-    def reset(self) -> None:
-        self.state, self.integral = self.state0.copy(), 0.0
-
-    def _solve(self, target: float) -> float:
-        u, self.state = self.inverse.step(target, self.state)
-        return u
-
-    def step(self, r: float, y: float) -> float:
-        if self.gains is None:
-            return self._solve(r)
-        kp, ki = self.gains
-        e = r - y
-        trial = self.integral + ki * self.ts * e
-        saved = self.state
-        u = self._solve(r + kp * e + trial)
-        lo, hi = self.u_range
-        if (u >= hi and e > 0) or (u <= lo and e < 0):
-            self.state = saved
-            u = self._solve(r + kp * e + self.integral)
-        else:
-            self.integral = trial
-        return u
-
-
-class OracleInverseLoop(InverseLoop):
-    """The floor with the structure of :class:`InverseLoop`: H^-1 by bisection on a copy of the
-    plant's own hysteresis state (benchmark only)."""
-
-    def __init__(self, plant, gains, sample_time: float) -> None:
+    def __init__(self, plant) -> None:
         hk = plant.hysteresis.kernel()
-        self.plant, self.n = plant, hk.initial_state.size
         lo, hi = plant.input_range
-        self.params = (hk.step, hk.params, self.n, lo, hi, 1e-12 * (hi - lo))
-        super().__init__(None, np.zeros(0), gains, plant.input_range, sample_time)
+        self.n = hk.initial_state.size
+        self._kernel = Kernel(_kc.open_loop_kernel(_km.bisection_inverse_step),
+                              (np.zeros(0), (hk.step, hk.params, self.n, lo, hi,
+                                             1e-12 * (hi - lo))),
+                              np.concatenate((hk.initial_state, [lo])))
 
-    def reset(self) -> None:
-        super().reset()
-        self.u_prev = self.plant.input_range[0]
+    def kernel(self) -> Kernel:
+        return self._kernel
 
-    def _solve(self, target: float) -> float:
-        state = np.concatenate((self.plant.state[:self.n], [self.u_prev]))
-        return _km.bisection_inverse_step(target, self.params, state)
 
-    def step(self, r: float, y: float) -> float:
-        self.u_prev = super().step(r, y)
-        return self.u_prev
+class OracleInverseLoop(InverseLoopController):
+    """The floor with the structure and gains of :class:`~hystcomp.control.InverseLoopController`:
+    H^-1 by bisection on the plant's own hysteresis state, copied from the plant before every
+    sample (benchmark only: it reads the plant's internal state, so it runs on the Python
+    engine against the plant it was given)."""
+
+    def __init__(self, plant, kp: float, ki: float, kd: float = 0.0, **options) -> None:
+        self.plant = plant
+        super().__init__(PlantHysteresisInverse(plant), kp, ki, kd, **options)
+
+    def with_gains(self, kp: float, ki: float, kd: float) -> "OracleInverseLoop":
+        return OracleInverseLoop(self.plant, kp, ki, kd, sample_time=self.sample_time,
+                                 u_min=self.u_min, u_max=self.u_max,
+                                 derivative_filter=self.derivative_filter)
+
+    def step(self, reference_k: float, measurement_k: float) -> float:
+        n = self.inverse.n
+        self._state[:n] = self.plant.state[:n]
+        return super().step(reference_k, measurement_k)
+
+
+def loop_controller(inverse, gains, plant, ts: float, **options) -> InverseLoopController:
+    """:class:`~hystcomp.control.InverseLoopController` with ``gains = (kp, ki[, kd])`` on the
+    plant's input range; ``gains=None`` is the open loop (all gains 0)."""
+    kp, ki, kd = (0.0, 0.0, 0.0) if gains is None else (tuple(gains) + (0.0,))[:3]
+    lo, hi = plant.input_range
+    if inverse is None:
+        return OracleInverseLoop(plant, kp, ki, kd, sample_time=ts, u_min=lo, u_max=hi,
+                                 **options)
+    return InverseLoopController(inverse, kp, ki, kd, sample_time=ts, u_min=lo, u_max=hi,
+                                 **options)
 
 
 def _true_output(plant_factory, u: np.ndarray) -> np.ndarray:
@@ -153,11 +148,13 @@ def _true_output(plant_factory, u: np.ndarray) -> np.ndarray:
     return plant_factory("quiet").simulate(u)
 
 
-def _scenario(plant_factory, controller, r, ts, disturbance=None) -> dict:
+def _scenario(plant_factory, make_controller, r, ts, disturbance=None) -> dict:
+    """One closed loop on a fresh plant; ``make_controller(plant)`` builds the controller (the
+    oracle reads that plant's state, so it runs on the Python engine)."""
     plant = plant_factory(None)
-    if isinstance(controller, OracleInverseLoop):
-        controller.plant = plant
-    res = simulate(plant, controller, r, disturbance, sample_time=ts, engine="python")
+    controller = make_controller(plant)
+    engine = "python" if isinstance(controller, OracleInverseLoop) else "auto"
+    res = simulate(plant, controller, r, disturbance, sample_time=ts, engine=engine)
     true_y = _true_output(plant_factory, res.u) + res.output_disturbance
     return {"measured": error_rate_percent(res.e, r), "true": error_rate_percent(r - true_y, r)}
 
@@ -212,6 +209,7 @@ def msma_study(quick: bool, seed: int = 2016, gains=(0.0, 300.0), paper_gains=(0
     best_seconds = time.perf_counter() - t0
     best = sel.model
     inv = best.inverse()
+    best_inverse = InverseFeedforward(inv, initial_state=best.inverse_state())
     ff_paper = paper_fit.model(ref)
     out = {"selection": sel.table, "best": sel.best, "identification_samples": int(u_id.size),
            "fit_seconds": {"paper": paper_seconds, "best": best_seconds},
@@ -226,15 +224,15 @@ def msma_study(quick: bool, seed: int = 2016, gains=(0.0, 300.0), paper_gains=(0
                          "best": _open_loop(plant_factory,
                                             inv.run(ref, best.inverse_state())[0], ref),
                          "oracle": _scenario(plant_factory,
-                                             OracleInverseLoop(plant_factory(None), None, ts),
+                                             lambda p: loop_controller(None, None, p, ts),
                                              ref, ts)}
             continue
         controllers = {
-            "paper": FeedforwardPI(ff_paper, paper_gains, plant.input_range, ts),
-            "best": InverseLoop(inv, best.inverse_state(), gains, plant.input_range, ts),
-            "oracle": OracleInverseLoop(plant_factory(None), gains, ts)}
-        out[name] = {label: _scenario(plant_factory, ctl, ref, ts, dist)
-                     for label, ctl in controllers.items()}
+            "paper": lambda p: FeedforwardPI(ff_paper, paper_gains, p.input_range, ts),
+            "best": lambda p: loop_controller(best_inverse, gains, p, ts),
+            "oracle": lambda p: loop_controller(None, gains, p, ts)}
+        out[name] = {label: _scenario(plant_factory, make, ref, ts, dist)
+                     for label, make in controllers.items()}
     return out
 
 

@@ -261,3 +261,58 @@ def batch_run(plant_step, plant_params, plant_states, ctrl_step, ctrl_fixed, the
             mse[j] = mean_square_run(e, start)
         else:
             mse[j] = np.inf
+
+
+#: Layout of the ``cfg`` vector of :func:`inverse_loop_kernel`.
+IL_NCFG = 4
+#: State slots of :func:`inverse_loop_kernel` after the inverse's state.
+IL_NSTATE = 3
+
+
+@functools.cache
+def inverse_loop_kernel(inverse_step):
+    """Controller kernel ``u = sat(H^-1[r + v])``, ``v`` a PID in output units, over an
+    open-loop inverse controller kernel (THEORY.md section 5; the loop of
+    :class:`hystcomp.control.InverseLoopController`)::
+
+        e = r - y,   D = (T_f D(k-1) + K_d (e - e(k-1))) / (T_f + Ts)
+        I' = I + K_i Ts e,   u = H^-1[r + K_p e + I' + D]
+
+    If ``u >= u_max`` while the increment ``K_i Ts e`` is positive (or ``u <= u_min`` while it
+    is negative), the inverse's state is restored and it is solved again with ``I`` instead of
+    ``I'`` (conditional integration: only the accepted solve advances the inverse). The command
+    is ``sat(u)`` on ``[u_min, u_max]``.
+
+    ``params = (theta, (inverse_params, cfg, n))`` with ``theta = [K_p, K_i, K_d]``, ``cfg``
+    the float64 vector ``[Ts, u_min, u_max, T_f]`` and ``n`` the length of the inverse's
+    state. ``state = [inverse state (n), I, e(k-1), D(k-1), scratch copy of the inverse state
+    (n)]``.
+    """
+
+    @nb.njit(cache=False)
+    def inverse_loop_step(r, y, params, state):
+        theta, fixed = params
+        inv_params, cfg, n = fixed
+        ts = cfg[0]
+        lo = cfg[1]
+        hi = cfg[2]
+        tf = cfg[3]
+        inv = state[:n]
+        saved = state[n + IL_NSTATE:]
+        e = r - y
+        d = (tf * state[n + 2] + theta[2] * (e - state[n + 1])) / (tf + ts)
+        inc = theta[1] * ts * e
+        integ = state[n] + inc
+        base = r + theta[0] * e + d
+        saved[:] = inv
+        u = inverse_step(base + integ, y, inv_params, inv)
+        if (u >= hi and inc > 0.0) or (u <= lo and inc < 0.0):
+            inv[:] = saved
+            integ = state[n]
+            u = inverse_step(base + integ, y, inv_params, inv)
+        state[n] = integ
+        state[n + 1] = e
+        state[n + 2] = d
+        return saturate(u, lo, hi)
+
+    return inverse_loop_step

@@ -1,4 +1,5 @@
-"""Controllers: inverse and inversion-free feedforward, discrete PID and the hybrid.
+"""Controllers: inverse and inversion-free feedforward, discrete PID, the hybrid and
+the PID loop through the inverse.
 
 Every controller has ``reset()`` and a streaming ``step(reference_k, measurement_k) -> u_k``
 that calls the same compiled kernel as the closed loop of :func:`hystcomp.simulate.simulate`.
@@ -7,8 +8,9 @@ that calls the same compiled kernel as the closed loop of :func:`hystcomp.simula
 from .adaptive import AdaptiveInverseFeedforward
 from .feedforward import InverseFeedforward
 from .hybrid import HybridController
+from .linearized import InverseLoopController
 from .inversion_free import InversionFreeFeedforward, max_slope
 from .pid import PID
 
 __all__ = ["InverseFeedforward", "AdaptiveInverseFeedforward", "InversionFreeFeedforward", "PID",
-           "HybridController", "max_slope"]
+           "HybridController", "InverseLoopController", "max_slope"]

@@ -1,0 +1,191 @@
+"""InverseLoopController: u = sat(H^-1[r + PID(e)]) in output units (from the definitions)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hystcomp.control import (PID, InverseFeedforward, InverseLoopController,
+                              InversionFreeFeedforward)
+from hystcomp.errors import ValidationError
+from hystcomp.models import KPModel, PIModel
+from hystcomp.models.preisach import hysteron_grid
+from hystcomp.plants import MSMAActuator, PIPlant
+from hystcomp.simulate import simulate, simulate_batch
+
+from ._plants_for_tests import demo_model
+
+TS = 1e-3
+
+
+def linear_loop(r, y0, kp, ki, kd, tf, ts):
+    """The loop with a plant equal to the identity after the inverse, y(k) = v(k): the PID
+    equations of the docstring stepped in plain Python."""
+    y_meas, integ, e1, d1, out = y0, 0.0, 0.0, 0.0, []
+    for rk in r:
+        e = rk - y_meas
+        d = (tf * d1 + kd * (e - e1)) / (tf + ts)
+        integ += ki * ts * e
+        y_meas = rk + kp * e + integ + d
+        e1, d1 = e, d
+        out.append(y_meas)
+    return np.array(out)
+
+
+def test_exact_inverse_reduces_the_loop_to_the_hand_computed_linear_loop():
+    # hysteretic PI plant with its exact inverse: y(k) = r + kp e(k) + I(k), e(k) = r - y(k-1),
+    # so e(k+1) = (1 - kp - a) e(k) + kp e(k-1), a = ki Ts, with e(0) = r - y0 and
+    # e(1) = -(kp + a) e(0). kp = 0.2, a = 0.3: roots of z^2 - 0.5 z - 0.2.
+    model = demo_model()
+    kp, ki = 0.2, 300.0
+    r, y0 = 0.3, 0.1
+    ctrl = InverseLoopController.from_model(model, kp, ki, sample_time=TS)
+    plant, y = PIPlant(model), [y0]
+    for _ in range(40):
+        y.append(plant.step(ctrl.step(r, y[-1])))
+    z1, z2 = (0.5 + np.sqrt(1.05)) / 2, (0.5 - np.sqrt(1.05)) / 2
+    e0, e1 = r - y0, -0.5 * (r - y0)
+    b = (e1 - z1 * e0) / (z2 - z1)
+    k = np.arange(41)
+    e = (e0 - b) * z1 ** k + b * z2 ** k
+    # the error of sample k is r - y(k - 1), y(-1) = y0
+    np.testing.assert_allclose(r - np.array(y), e, rtol=0, atol=1e-12)
+
+
+def test_derivative_with_filter_follows_the_linear_loop_on_a_hysteretic_plant():
+    model = demo_model()
+    t = np.arange(600) * TS
+    ref = 0.25 + 0.2 * np.sin(2 * np.pi * 4 * t)
+    gains, tf = (0.3, 150.0, 2e-4), 5e-4
+    ctrl = InverseLoopController.from_model(model, *gains, sample_time=TS, derivative_filter=tf)
+    res = simulate(PIPlant(model), ctrl, ref, initial_measurement=0.0)
+    np.testing.assert_allclose(res.y, linear_loop(ref, 0.0, *gains, tf, TS), rtol=0, atol=1e-12)
+    # T_f = 0: the plain difference Kd (e - e(k-1)) / Ts
+    plain = simulate(PIPlant(model), ctrl.with_gains(*gains).__class__.from_model(
+        model, *gains, sample_time=TS), ref, initial_measurement=0.0)
+    np.testing.assert_allclose(plain.y, linear_loop(ref, 0.0, *gains, 0.0, TS), rtol=0,
+                               atol=1e-12)
+
+
+def identity_loop(u_min, u_max, ki=10.0, ts=0.1):
+    """Plant y = u (PI model p0 = 1, one zero-weight play) inverted exactly: u = target."""
+    return InverseLoopController.from_model(PIModel(1.0, [0.0], [0.0]), 0.0, ki,
+                                            sample_time=ts, u_min=u_min, u_max=u_max)
+
+
+def test_integral_freezes_at_the_upper_limit_in_the_errors_direction_only():
+    # ki Ts = 1: the trial integral is I + e; the target r + I' is above u_max = 1
+    c = identity_loop(-5.0, 1.0)
+    assert c.step(2.0, 0.0) == 1.0 and c.integral == 0.0     # trial 2: target 4, frozen
+    assert c.step(2.0, 1.0) == 1.0 and c.integral == 0.0     # trial 1: target 3, frozen
+    assert c.step(0.5, 1.0) == 0.0 and c.integral == -0.5    # released: 0.5 + (0 - 0.5)
+    # at the limit with the error the other way the integral moves: 3 - 0.5 >= 1, e < 0
+    c = identity_loop(-5.0, 1.0)
+    assert c.step(3.0, 3.5) == 1.0 and c.integral == -0.5
+    # without limits the integral winds up: 2, 3, then 2.5 -> target 3.0
+    free = identity_loop(-np.inf, np.inf)
+    assert [free.step(2.0, 0.0), free.step(2.0, 1.0), free.step(0.5, 1.0)] == [4.0, 5.0, 3.0]
+
+
+def test_integral_freezes_at_the_lower_limit():
+    c = identity_loop(0.0, 5.0)
+    assert c.step(-1.0, 0.0) == 0.0 and c.integral == 0.0    # trial -1: target -2, frozen
+    assert c.step(-1.0, 0.5) == 0.0 and c.integral == 0.0
+    assert c.step(1.0, 0.0) == 2.0 and c.integral == 1.0     # released
+    c = identity_loop(0.0, 5.0)
+    assert c.step(-1.0, -1.5) == 0.0 and c.integral == 0.5   # e > 0 at the lower limit
+
+
+def kp_model(n_levels=12, seed=3) -> KPModel:
+    a, b, h = hysteron_grid((0.0, 1.0), n_levels)
+    w = np.random.default_rng(seed).uniform(0.5, 1.5, a.size) / a.size
+    return KPModel(a, b, w, h, (0.0, 1.0))
+
+
+def test_a_rejected_bisection_solve_leaves_no_trace_in_the_inverse_state():
+    model = kp_model()
+    u_max = 0.8                                  # inside the model's range: reachable limit
+    ctrl = InverseLoopController.from_model(model, 0.0, 500.0, sample_time=TS, u_max=u_max)
+    ref = InverseFeedforward.from_model(model)
+    rng = np.random.default_rng(0)
+    targets = []
+    for r in rng.uniform(0.1, 0.6, 30):          # in range: every trial solve is accepted
+        targets.append(r + ctrl.integral + 500.0 * TS * (r - 0.3))
+        ctrl.step(float(r), 0.3)
+    high = float(model(np.array([1.0]))[0])
+    frozen_integral = ctrl.integral
+    assert ctrl.step(high, 0.0) == u_max         # H^-1[high + I'] >= u_max: frozen
+    assert ctrl.integral == frozen_integral
+    targets.append(high + frozen_integral)       # the accepted solve only
+    for tgt in targets:
+        ref.step(tgt)
+    n = ref._state.size
+    assert np.array_equal(ctrl._state[:n], ref._state)
+
+
+def test_streaming_compiled_python_and_batch_agree_bitwise_with_a_bisection_inverse():
+    plant = MSMAActuator(n_levels=10, noise_rms=0.0)
+    model = KPModel(*hysteron_grid((0.0, 0.7), 9)[:2],
+                    np.full(45, 1.0 / 45), 0.7 / 9, (0.0, 0.7))
+    t = np.arange(400) * plant.sample_time
+    ref = 0.5 - 0.4 * np.cos(2 * np.pi * 20 * t)
+    ctrl = InverseLoopController.from_model(model, 0.1, 400.0, 1e-5, sample_time=1e-4,
+                                            u_min=0.0, u_max=0.7, derivative_filter=2e-4)
+    compiled = simulate(plant, ctrl, ref)
+    plant.reset()
+    python = simulate(plant, ctrl, ref, engine="python")
+    assert np.array_equal(compiled.u, python.u)
+    rows = np.array([[0.0, 100.0, 0.0], [0.1, 400.0, 1e-5]])
+    batch = simulate_batch(plant, ctrl, ref, rows, return_signals=True)
+    assert np.array_equal(batch.u[1], compiled.u)
+    one = simulate(plant, ctrl.with_params(rows[0]), ref)
+    assert np.array_equal(batch.u[0], one.u)
+    ctrl.reset()
+    plant.reset()
+    ym, us = float(ref[0]), []
+    for r in ref:
+        us.append(ctrl.step_unchecked(float(r), ym))
+        ym = plant.step(us[-1])
+    assert np.array_equal(us, compiled.u)
+
+
+def test_any_open_loop_inverse_family_and_the_contract():
+    model = demo_model()
+    c = InverseLoopController(model.inverse(), 0.1, 20.0, 1e-4, sample_time=TS, u_min=-1.0,
+                              u_max=1.0)
+    assert isinstance(c.inverse, InverseFeedforward)
+    assert (c.tunable, c.open_loop, c.sample_time) == (("kp", "ki", "kd"), False, TS)
+    assert c.with_params([1.0, 2.0, 3.0]).gains == (1.0, 2.0, 3.0)
+    with pytest.raises(ValidationError, match="theta of InverseLoopController must have "
+                                              "length 3"):
+        c.with_params([1.0])
+    free = InversionFreeFeedforward(model, 200.0, sample_time=TS, input_range=(-1.0, 1.0))
+    t = np.arange(300) * TS
+    ref = 0.2 + 0.1 * np.sin(2 * np.pi * 3 * t)
+    alone = simulate(PIPlant(model), free, ref)
+    looped = simulate(PIPlant(model), InverseLoopController(free, 0.0, 100.0, sample_time=TS),
+                      ref)
+    # past the start-up from u = -1, the integral removes most of the inversion-free lag
+    assert np.abs(looped.e[50:]).max() < 0.5 * np.abs(alone.e[50:]).max()
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"sample_time": 0.0}, r"sample_time of InverseLoopController must be > 0"),
+    ({"derivative_filter": -1e-3}, r"derivative_filter of InverseLoopController must be >= 0"),
+    ({"u_min": 1.0, "u_max": 0.0}, r"u_min of InverseLoopController must be < u_max"),
+    ({"kp": float("nan")}, r"kp of InverseLoopController must be finite"),
+])
+def test_bad_options_are_refused(kwargs, match):
+    args = {"kp": 0.0, "ki": 1.0, "sample_time": TS, **kwargs}
+    with pytest.raises(ValidationError, match=match):
+        InverseLoopController(demo_model().inverse(), **args)
+
+
+def test_refuses_a_closed_loop_part_and_non_finite_samples():
+    with pytest.raises(TypeError, match="inverse of InverseLoopController must be an "
+                                        "open-loop controller"):
+        InverseLoopController(PID(1.0, 0.0, 0.0, TS), 0.0, 1.0, sample_time=TS)
+    c = InverseLoopController(demo_model().inverse(), 0.0, 1.0, sample_time=TS)
+    with pytest.raises(ValidationError, match="measurement_k of InverseLoopController must "
+                                              "be finite"):
+        c.step(0.1, float("nan"))
