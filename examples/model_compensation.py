@@ -33,7 +33,7 @@ from hystcomp._kernels import models as _km
 from hystcomp._kernels import control as _kc
 from hystcomp._kernels import plants as _kp
 from hystcomp.contract import Kernel
-from hystcomp.control import InverseFeedforward, InverseLoopController
+from hystcomp.control import InverseFeedforward, InverseLoopController, reachable_range
 from hystcomp.datasets import load_csv
 from hystcomp.experiments import hysteresis_excitation, record
 from hystcomp.identification import fit_pi
@@ -45,6 +45,7 @@ from hystcomp.reproduce.setup import identify as paper_identify
 from hystcomp.reproduce.pipeline import _seeds
 from hystcomp.reproduce.setup import make_interference, make_plant, make_reference
 from hystcomp.simulate import simulate
+from hystcomp.tuning import tune_inverse_loop
 
 PIEZO = Path("/work/shared/data/piezo-150V-1Hz.csv")
 
@@ -130,16 +131,40 @@ class OracleInverseLoop(InverseLoopController):
         return super().step(reference_k, measurement_k)
 
 
+def hysteresis_range(plant) -> tuple[float, float]:
+    """The plant's own hysteresis output at both ends of its input range (the oracle's
+    ``target_range``; every hysteron is down at the lower end and up at the upper end)."""
+    k = plant.hysteresis.kernel()
+    return tuple(float(k.step(u, k.params, k.fresh_state())) for u in plant.input_range)
+
+
 def loop_controller(inverse, gains, plant, ts: float, **options) -> InverseLoopController:
     """:class:`~hystcomp.control.InverseLoopController` with ``gains = (kp, ki[, kd])`` on the
-    plant's input range; ``gains=None`` is the open loop (all gains 0)."""
+    plant's input range; ``gains=None`` is the open loop (all gains 0); ``inverse=None`` is
+    the oracle (its target range: the plant's hysteresis range)."""
     kp, ki, kd = (0.0, 0.0, 0.0) if gains is None else (tuple(gains) + (0.0,))[:3]
     lo, hi = plant.input_range
     if inverse is None:
+        options["target_range"] = hysteresis_range(plant)
         return OracleInverseLoop(plant, kp, ki, kd, sample_time=ts, u_min=lo, u_max=hi,
                                  **options)
     return InverseLoopController(inverse, kp, ki, kd, sample_time=ts, u_min=lo, u_max=hi,
                                  **options)
+
+
+def reachability_floor_percent(reference: np.ndarray, interference: np.ndarray,
+                               lowest_output: float = 0.0) -> float:
+    """100 max_k max(0, d(k) - r(k) + lowest) / range: the MSMA cannot move below its rest
+    position, so where the output interference exceeds the reference no input helps."""
+    gap = np.maximum(0.0, interference - reference + lowest_output)
+    return float(100.0 * gap.max() / np.ptp(reference))
+
+
+def tuning_seeds(seed: int) -> tuple[int, int]:
+    """``(interference, plant noise)`` seeds of the gain tuning, drawn from
+    ``SeedSequence([seed, 11])``: never the evaluation's realisations."""
+    a, b = np.random.SeedSequence([seed, 11]).generate_state(2)
+    return int(a), int(b)
 
 
 def _true_output(plant_factory, u: np.ndarray) -> np.ndarray:
@@ -167,13 +192,19 @@ def _open_loop(plant_factory, u: np.ndarray, r: np.ndarray) -> dict:
             "true": error_rate_percent(r - _true_output(plant_factory, u), r)}
 
 
-def msma_study(quick: bool, seed: int = 2016, gains=(0.0, 300.0), paper_gains=(0.3, 200.0),
-               scenarios=("open_loop", "hybrid", "hybrid_disturbed"), n_levels=36) -> dict:
+def msma_study(quick: bool, seed: int = 2016, gains=None, paper_gains=(0.3, 200.0),
+               scenarios=("open_loop", "hybrid", "hybrid_disturbed"), n_levels=36,
+               derivative_filter: float = 2e-4, tuning=None) -> dict:
     """MSMA open loop / hybrid / hybrid + interference for paper | best model | oracle.
 
     The paper's hybrid keeps the reproduction's hand-tuned gains (kp 0.3 T/mm, ki 200 T/(mm s))
-    on feedforward + PI; the best model and the oracle use :class:`InverseLoop` with output-unit
-    gains ``gains`` (kp, ki in 1/s). ``n_levels`` is the KP grid (36 cell-centred levels: not a
+    on feedforward + PI; the best model and the oracle use
+    :class:`~hystcomp.control.InverseLoopController` (output-unit gains, target range and
+    input range anti-windup, derivative filter ``derivative_filter``) with the same gains:
+    ``gains = (kp, ki, kd)`` for every closed-loop scenario, or ``None``: tuned per scenario
+    on the best model by :func:`~hystcomp.tuning.tune_inverse_loop` (``tuning``: its budget
+    keywords) with an interference and a sensor-noise realisation of other seeds
+    (:func:`tuning_seeds`). ``n_levels`` is the KP grid (36 cell-centred levels: not a
     divisor-related grid of the simulator's 40 node levels, so no hysteron coincides).
     """
     cfg = default_config()
@@ -195,11 +226,15 @@ def msma_study(quick: bool, seed: int = 2016, gains=(0.0, 300.0), paper_gains=(0
     t0 = time.perf_counter()
     _, paper_fit = paper_identify(cfg, plant_factory(None))
     paper_seconds = time.perf_counter() - t0
-    # hystcomp: slow decaying loops (coil 1 ms + mechanics 2*0.7/(2 pi 400 Hz))
+    # hystcomp: slow decaying loops (coil 1 ms + mechanics 2*0.7/(2 pi 400 Hz)), one loop per
+    # level of the KP grid: each loop's descending branch is a first-order reversal curve from
+    # its own maximum, so every row of the model's hysteron triangle is seen reversing (with 12
+    # loops the minor loops an output interference drives were extrapolated: hybrid +
+    # interference 2.02 % against 1.84 % at the same gains)
     plant = plant_factory(None)
     lag = 1e-3 + 2 * 0.7 / (2 * np.pi * 400.0)
     ex = hysteresis_excitation(plant.input_range, ts, lag_time=lag,
-                               loop_error=2e-3 if quick else 1e-3, loops=8 if quick else 12)
+                               loop_error=2e-3 if quick else 1e-3, loops=8 if quick else n_levels)
     data = record(plant, ex)
     step = max(1, data.u.size // (20_000 if quick else 40_000))
     u_id, y_id = data.u[::step], data.y[::step]
@@ -210,13 +245,17 @@ def msma_study(quick: bool, seed: int = 2016, gains=(0.0, 300.0), paper_gains=(0
     best = sel.model
     inv = best.inverse()
     best_inverse = InverseFeedforward(inv, initial_state=best.inverse_state())
+    options = {"derivative_filter": derivative_filter, "target_range": reachable_range(best)}
     ff_paper = paper_fit.model(ref)
     out = {"selection": sel.table, "best": sel.best, "identification_samples": int(u_id.size),
            "fit_seconds": {"paper": paper_seconds, "best": best_seconds},
            # no causal loop can act on the first sample: |d(0)| / range is a floor there
            "interference_first_sample_percent": float(100 * abs(interference.values[0])
-                                                      / np.ptp(ref))}
-    out["gains"] = {"paper": list(paper_gains), "best_and_oracle": list(gains)}
+                                                      / np.ptp(ref)),
+           "interference_reachability_percent": reachability_floor_percent(
+               ref, interference.values),
+           "gains": {"paper": list(paper_gains)}, "tuning": {}}
+    tune_d_seed, tune_noise_seed = tuning_seeds(seed)
     for name in scenarios:
         dist = interference if name == "hybrid_disturbed" else None
         if name == "open_loop":  # commands independent of y: applied at once (see _open_loop)
@@ -227,10 +266,21 @@ def msma_study(quick: bool, seed: int = 2016, gains=(0.0, 300.0), paper_gains=(0
                                              lambda p: loop_controller(None, None, p, ts),
                                              ref, ts)}
             continue
+        g = gains
+        if g is None:
+            t0 = time.perf_counter()
+            template = loop_controller(best_inverse, (0.0, 300.0, 0.0), plant, ts, **options)
+            tune_dist = make_interference(cfg, tune_d_seed) if dist is not None else None
+            tuned, res = tune_inverse_loop(make_plant(cfg, tune_noise_seed), template, ref,
+                                           tune_dist, seed=seed, **(tuning or {}))
+            g = tuned.gains
+            out["tuning"][name] = {"mse": res.fun, "evaluations": res.nfev,
+                                   "seconds": time.perf_counter() - t0}
+        out["gains"][name] = list(g)
         controllers = {
             "paper": lambda p: FeedforwardPI(ff_paper, paper_gains, p.input_range, ts),
-            "best": lambda p: loop_controller(best_inverse, gains, p, ts),
-            "oracle": lambda p: loop_controller(None, gains, p, ts)}
+            "best": lambda p: loop_controller(best_inverse, g, p, ts, **options),
+            "oracle": lambda p: loop_controller(None, g, p, ts, **options)}
         out[name] = {label: _scenario(plant_factory, make, ref, ts, dist)
                      for label, make in controllers.items()}
     return out
@@ -306,12 +356,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="reduced settings (the tests')")
     ap.add_argument("--json", type=Path, help="also write the figures as JSON here")
-    ap.add_argument("--gains", type=float, nargs=2, default=(0.0, 300.0),
-                    help="PI gains of the best model's and the oracle's inverse loop, in output "
-                         "units: kp [-], ki [1/s] (default 0, 300)")
+    ap.add_argument("--gains", type=float, nargs=3, default=None,
+                    help="PID gains of the best model's and the oracle's inverse loop, in output "
+                         "units: kp [-], ki [1/s], kd [s] (default: tuned per scenario)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    results = {"msma": msma_study(args.quick, gains=tuple(args.gains)),
+    results = {"msma": msma_study(args.quick, gains=args.gains),
                "bouc_wen": bouc_wen_study(args.quick), "piezo": piezo_study(args.quick)}
     results["seconds"] = time.perf_counter() - t0
     m = results["msma"]
@@ -323,8 +373,14 @@ def main(argv=None) -> int:
         cells = "".join(f"{m[name][c]['measured']:>10.3f} /{m[name][c]['true']:>9.3f}  "
                         for c in ("paper", "best", "oracle"))
         print(f"{name:<22}{cells}   (measured / true)")
-    print(f"  (interference at the first sample, before any loop can act: "
-          f"{m['interference_first_sample_percent']:.3f} % of the reference range)")
+    for name in ("hybrid", "hybrid_disturbed"):
+        kp, ki, kd = m["gains"][name]
+        print(f"  {name} gains (best and oracle, output units): kp {kp:.4g}, ki {ki:.4g} 1/s, "
+              f"kd {kd:.4g} s")
+    print(f"  interference floors (% of the reference range): first sample, before any loop "
+          f"can act, {m['interference_first_sample_percent']:.3f}; below the rest position "
+          f"(max of d - r, the MSMA cannot retract past 0 mm) "
+          f"{m['interference_reachability_percent']:.3f}")
     b = results["bouc_wen"]
     print(f"Bouc-Wen open loop %: uncompensated {b['uncompensated']:.3f}, classical PI "
           f"{b['classical_pi']:.3f}, best ({b['best_model']}) {b['best']:.3f}, oracle {b['oracle']:.3f}")

@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 
 from hystcomp.control import (PID, InverseFeedforward, InverseLoopController,
-                              InversionFreeFeedforward)
+                              InversionFreeFeedforward, reachable_range)
 from hystcomp.errors import ValidationError
 from hystcomp.models import KPModel, PIModel
 from hystcomp.models.preisach import hysteron_grid
 from hystcomp.plants import MSMAActuator, PIPlant
 from hystcomp.simulate import simulate, simulate_batch
+from hystcomp.tuning import tune_inverse_loop
 
 from ._plants_for_tests import demo_model
 
@@ -189,3 +190,54 @@ def test_refuses_a_closed_loop_part_and_non_finite_samples():
     with pytest.raises(ValidationError, match="measurement_k of InverseLoopController must "
                                               "be finite"):
         c.step(0.1, float("nan"))
+
+
+def range_loop(target_range):
+    """y = u inverted exactly (ki Ts = 1), unbounded input, a bounded target range."""
+    return InverseLoopController.from_model(PIModel(1.0, [0.0], [0.0]), 0.0, 10.0,
+                                            sample_time=0.1, target_range=target_range)
+
+
+def test_target_outside_the_reachable_range_is_clipped_and_freezes_the_integral():
+    c = range_loop((0.0, 1.0))
+    assert c.step(2.0, 0.0) == 1.0 and c.integral == 0.0     # w = 4 > 1: frozen, w -> 1
+    assert c.step(0.5, 0.0) == 1.0 and c.integral == 0.5     # w = 0.5 + 0.5 + 0.5 = 1.5
+    c = range_loop((0.0, 1.0))
+    assert c.step(-1.0, 0.0) == 0.0 and c.integral == 0.0    # w = -2 < 0: frozen, w -> 0
+    assert c.step(3.0, 3.5) == 1.0 and c.integral == -0.5    # w = 2.5 > 1 but e < 0: moves
+    c = range_loop((0.0, 1.0))
+    assert c.step(0.5, 1.5) == 0.5 and c.integral == 0.0     # w' = 0.5 - 1 < 0: frozen
+    # unbounded: the same samples as a plain integrator on top of r
+    free = range_loop(None)
+    assert [free.step(2.0, 0.0), free.step(0.5, 0.0)] == [4.0, 3.0]
+
+
+def test_reachable_range_of_a_hysteron_model_is_all_down_and_all_up():
+    model = kp_model()
+    lo, hi = reachable_range(model)
+    assert lo == 0.0 and hi == pytest.approx(model.weights.sum(), abs=1e-12)
+    with pytest.raises(ValidationError, match="input_range of PIModel"):
+        reachable_range(demo_model())
+    for bad, match in (((1.0, 0.0), "must satisfy w_min < w_max"), ((0.0,), "must be a pair"),
+                       ((0.0, float("nan")), r"target_range\[1\] of InverseLoopController")):
+        with pytest.raises(ValidationError, match=match):
+            range_loop(bad)
+
+
+def test_tuner_finds_the_deadbeat_gains_of_the_linearised_loop():
+    # exact inverse of a static PI plant and an output step d = 0.1 at k = 1: the tracking
+    # error is -(v(k) + d(k)), the controller sees it one sample later; the first sample of
+    # the step is unavoidable, e(2) = kp + ki Ts - 1 and e(3) = -(kp + ki Ts) e(2) ... - kp
+    # vanish only at kp = 0, ki Ts = 1 (the deadbeat integrator): MSE = 0.1^2 / N
+    model = demo_model()
+    ref, step = np.full(200, 0.2), np.r_[0.0, np.full(199, 0.1)]
+    template = InverseLoopController.from_model(model, 0.5, 100.0, sample_time=TS)
+    tuned, res = tune_inverse_loop(PIPlant(model), template, ref, step,
+                                   bounds=((0.0, 1.0), (0.0, 2000.0), (0.0, 1e-9)),
+                                   max_iter=20, restarts=2, polish_evals=150, seed=1)
+    assert isinstance(tuned, InverseLoopController) and tuned.gains == tuple(res.x)
+    assert tuned.gains[0] < 0.02 and abs(tuned.gains[1] * TS - 1.0) < 0.02
+    assert res.fun == pytest.approx(0.1 ** 2 / ref.size, rel=0.02)
+    with pytest.raises(TypeError, match="controller of tune_inverse_loop must be an "
+                                        "InverseLoopController"):
+        tune_inverse_loop(PIPlant(model), PID(1.0, 1.0, 0.0, TS), ref)

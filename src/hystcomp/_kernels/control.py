@@ -264,29 +264,31 @@ def batch_run(plant_step, plant_params, plant_states, ctrl_step, ctrl_fixed, the
 
 
 #: Layout of the ``cfg`` vector of :func:`inverse_loop_kernel`.
-IL_NCFG = 4
+IL_NCFG = 6
 #: State slots of :func:`inverse_loop_kernel` after the inverse's state.
 IL_NSTATE = 3
 
 
 @functools.cache
 def inverse_loop_kernel(inverse_step):
-    """Controller kernel ``u = sat(H^-1[r + v])``, ``v`` a PID in output units, over an
+    """Controller kernel ``u = sat(H^-1[sat(r + v)])``, ``v`` a PID in output units, over an
     open-loop inverse controller kernel (THEORY.md section 5; the loop of
     :class:`hystcomp.control.InverseLoopController`)::
 
         e = r - y,   D = (T_f D(k-1) + K_d (e - e(k-1))) / (T_f + Ts)
-        I' = I + K_i Ts e,   u = H^-1[r + K_p e + I' + D]
+        I' = I + K_i Ts e,   w = r + K_p e + I' + D,   u = H^-1[sat(w, w_min, w_max)]
 
-    If ``u >= u_max`` while the increment ``K_i Ts e`` is positive (or ``u <= u_min`` while it
-    is negative), the inverse's state is restored and it is solved again with ``I`` instead of
-    ``I'`` (conditional integration: only the accepted solve advances the inverse). The command
-    is ``sat(u)`` on ``[u_min, u_max]``.
+    Conditional integration, ``I`` kept instead of ``I'`` when the increment ``K_i Ts e``
+    pushes further out: if ``w > w_max`` (``w < w_min``) with a positive (negative) increment,
+    the target is recomputed with ``I``; if the solved ``u >= u_max`` (``u <= u_min``) with a
+    positive (negative) increment, the inverse's state is restored and it is solved again with
+    ``I`` (only the accepted solve advances the inverse). The command is ``sat(u)`` on
+    ``[u_min, u_max]``.
 
     ``params = (theta, (inverse_params, cfg, n))`` with ``theta = [K_p, K_i, K_d]``, ``cfg``
-    the float64 vector ``[Ts, u_min, u_max, T_f]`` and ``n`` the length of the inverse's
-    state. ``state = [inverse state (n), I, e(k-1), D(k-1), scratch copy of the inverse state
-    (n)]``.
+    the float64 vector ``[Ts, u_min, u_max, T_f, w_min, w_max]`` and ``n`` the length of the
+    inverse's state. ``state = [inverse state (n), I, e(k-1), D(k-1), scratch copy of the
+    inverse state (n)]``.
     """
 
     @nb.njit(cache=False)
@@ -296,20 +298,23 @@ def inverse_loop_kernel(inverse_step):
         ts = cfg[0]
         lo = cfg[1]
         hi = cfg[2]
-        tf = cfg[3]
+        w_lo = cfg[4]
+        w_hi = cfg[5]
         inv = state[:n]
         saved = state[n + IL_NSTATE:]
         e = r - y
-        d = (tf * state[n + 2] + theta[2] * (e - state[n + 1])) / (tf + ts)
+        d = (cfg[3] * state[n + 2] + theta[2] * (e - state[n + 1])) / (cfg[3] + ts)
         inc = theta[1] * ts * e
         integ = state[n] + inc
         base = r + theta[0] * e + d
+        if (base + integ > w_hi and inc > 0.0) or (base + integ < w_lo and inc < 0.0):
+            integ = state[n]
         saved[:] = inv
-        u = inverse_step(base + integ, y, inv_params, inv)
-        if (u >= hi and inc > 0.0) or (u <= lo and inc < 0.0):
+        u = inverse_step(saturate(base + integ, w_lo, w_hi), y, inv_params, inv)
+        if integ != state[n] and ((u >= hi and inc > 0.0) or (u <= lo and inc < 0.0)):
             inv[:] = saved
             integ = state[n]
-            u = inverse_step(base + integ, y, inv_params, inv)
+            u = inverse_step(saturate(base + integ, w_lo, w_hi), y, inv_params, inv)
         state[n] = integ
         state[n + 1] = e
         state[n + 2] = d

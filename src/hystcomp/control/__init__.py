@@ -8,9 +8,10 @@ that calls the same compiled kernel as the closed loop of :func:`hystcomp.simula
 from .adaptive import AdaptiveInverseFeedforward
 from .feedforward import InverseFeedforward
 from .hybrid import HybridController
-from .linearized import InverseLoopController
+from .linearized import InverseLoopController, reachable_range
 from .inversion_free import InversionFreeFeedforward, max_slope
 from .pid import PID
 
 __all__ = ["InverseFeedforward", "AdaptiveInverseFeedforward", "InversionFreeFeedforward", "PID",
-           "HybridController", "InverseLoopController", "max_slope"]
+           "HybridController", "InverseLoopController", "max_slope",
+           "reachable_range"]

@@ -2,16 +2,34 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .._kernels import control as _kc
 from .._validation import as_float
 from ..contract import Kernel
+from ..errors import ValidationError
 from ._base import CompiledController
 from .feedforward import InverseFeedforward
-from .pid import check_limits
+from .pid import _limit, check_limits
 
-__all__ = ["InverseLoopController"]
+__all__ = ["InverseLoopController", "reachable_range"]
+
+
+def _target_range(value, owner: str) -> tuple[float, float]:
+    """``(w_min, w_max)`` with ``w_min < w_max`` (infinite ends allowed); None: unbounded."""
+    if value is None:
+        return -math.inf, math.inf
+    if not (isinstance(value, (tuple, list, np.ndarray)) and len(value) == 2):
+        raise ValidationError(f"target_range of {owner} must be a pair (w_min, w_max); got "
+                              f"{value!r}")
+    lo = _limit(value[0], "target_range[0]", owner, -math.inf)
+    hi = _limit(value[1], "target_range[1]", owner, math.inf)
+    if not lo < hi:
+        raise ValidationError(f"target_range of {owner} must satisfy w_min < w_max; got "
+                              f"{value!r}")
+    return lo, hi
 
 
 class InverseLoopController(CompiledController):
@@ -23,8 +41,9 @@ class InverseLoopController(CompiledController):
         D(k) = \\frac{T_f D(k-1) + K_d\\,(e(k) - e(k-1))}{T_f + T_s},
 
         I(k) = I(k-1) + K_i T_s e(k),\\qquad
-        u(k) = \\mathrm{sat}_{[u_{min}, u_{max}]}\\Bigl(H^{-1}\\bigl[r(k) + K_p e(k) + I(k)
-               + D(k)\\bigr]\\Bigr)
+        w(k) = r(k) + K_p e(k) + I(k) + D(k),\\qquad
+        u(k) = \\mathrm{sat}_{[u_{min}, u_{max}]}\\Bigl(H^{-1}\\bigl[
+               \\mathrm{sat}_{[w_{min}, w_{max}]}(w(k))\\bigr]\\Bigr)
 
     with :math:`H^{-1}` the streaming inverse of the hysteresis model. Where the model is
     exact, :math:`H \\circ H^{-1}` is the identity and the plant seen by the PID has unit static
@@ -35,11 +54,16 @@ class InverseLoopController(CompiledController):
     controller (Tao and Kokotovic, "Adaptive control of plants with unknown hystereses", IEEE
     Trans. Autom. Control 40(2), 1995).
 
-    Anti-windup by conditional integration: when the inverse's command sits at an end of the
-    input range, :math:`u \\ge u_{max}` while :math:`K_i T_s e(k) > 0` (or :math:`u \\le u_{min}`
-    while it is negative), the inverse's state is restored and it is solved again with
-    :math:`I(k) = I(k-1)`. Only the accepted solve advances the inverse (a bisection inverse of
-    a KP or Preisach model commits its hysteron states once per sample).
+    Anti-windup by conditional integration, :math:`I(k) = I(k-1)` while the increment
+    :math:`K_i T_s e(k)` pushes further out of range: when the target leaves the reachable
+    output range (:math:`w > w_{max}` with a positive increment, :math:`w < w_{min}` with a
+    negative one; the MSMA cannot move below its rest position, so a reference near 0 minus an
+    output disturbance would otherwise wind the integral up for as long as it lasts), and when
+    the inverse's command sits at an end of the input range (:math:`u \\ge u_{max}` with a
+    positive increment, :math:`u \\le u_{min}` with a negative one). In the second case the
+    inverse's state is restored and it is solved again: only the accepted solve advances the
+    inverse (a bisection inverse of a KP or Preisach model commits its hysteron states once
+    per sample).
 
     Parameters
     ----------
@@ -56,7 +80,11 @@ class InverseLoopController(CompiledController):
         :math:`T_s` in seconds, > 0.
     u_min, u_max : float, optional
         The input range: saturation of the command and the anti-windup limits (pass the
-        plant's input range); infinite by default, which disables the anti-windup.
+        plant's input range); infinite by default.
+    target_range : (float, float), optional
+        :math:`(w_{min}, w_{max})`, the output range the inverse can reach (e.g. the model's
+        output at both ends of its input range, :func:`reachable_range`): the target is
+        clipped to it and the integral frozen outside it; unbounded by default.
     derivative_filter : float, default 0
         :math:`T_f` in seconds, >= 0: the derivative term passes a first-order low-pass filter
         (backward Euler); 0 is the plain difference :math:`K_d (e(k) - e(k-1)) / T_s`.
@@ -65,7 +93,7 @@ class InverseLoopController(CompiledController):
     -----
     Contract: ``tunable = ("kp", "ki", "kd")``, ``open_loop = False``; the kernel is
     :func:`hystcomp._kernels.control.inverse_loop_kernel` over the inverse's kernel, with
-    ``params = ([kp, ki, kd], (inverse params, [Ts, u_min, u_max, T_f], n))``. Initial state:
+    ``params = ([kp, ki, kd], (inverse params, [Ts, u_min, u_max, T_f, w_min, w_max], n))``. Initial state:
     the inverse's initial state, :math:`I = 0`, :math:`e(-1) = 0`, :math:`D(-1) = 0`.
     :meth:`step` refuses non-finite inputs; :meth:`step_unchecked` is the unchecked fast path.
 
@@ -86,7 +114,7 @@ class InverseLoopController(CompiledController):
 
     def __init__(self, inverse, kp: float, ki: float, kd: float = 0.0, *,
                  sample_time: float, u_min: float | None = None, u_max: float | None = None,
-                 derivative_filter: float = 0.0) -> None:
+                 derivative_filter: float = 0.0, target_range=None) -> None:
         owner = "InverseLoopController"
         if not hasattr(inverse, "tunable") and callable(getattr(inverse, "kernel", None)):
             inverse = InverseFeedforward(inverse)
@@ -103,6 +131,7 @@ class InverseLoopController(CompiledController):
         self.u_min, self.u_max = check_limits(u_min, u_max, owner)
         self.derivative_filter = as_float(derivative_filter, "derivative_filter", owner,
                                           low=0.0)
+        self.target_range = _target_range(target_range, owner)
         self._start_streaming()
 
     @classmethod
@@ -123,7 +152,8 @@ class InverseLoopController(CompiledController):
         """:func:`~hystcomp._kernels.control.inverse_loop_kernel` over the inverse's kernel."""
         ik = self.inverse.kernel()
         n = self._n_inverse = ik.initial_state.size
-        cfg = np.array([self.sample_time, self.u_min, self.u_max, self.derivative_filter])
+        cfg = np.array([self.sample_time, self.u_min, self.u_max, self.derivative_filter,
+                        *self.target_range])
         state = np.concatenate((ik.initial_state, np.zeros(_kc.IL_NSTATE), ik.initial_state))
         return Kernel(_kc.inverse_loop_kernel(ik.step),
                       (np.array(self.gains), (ik.params, cfg, n)), state)
@@ -132,7 +162,8 @@ class InverseLoopController(CompiledController):
         """The same controller with other gains (fresh state, same inverse and options)."""
         return InverseLoopController(self.inverse, kp, ki, kd, sample_time=self.sample_time,
                                      u_min=self.u_min, u_max=self.u_max,
-                                     derivative_filter=self.derivative_filter)
+                                     derivative_filter=self.derivative_filter,
+                                     target_range=self.target_range)
 
     def with_params(self, theta) -> "InverseLoopController":
         """:meth:`with_gains` from a vector ordered as :attr:`tunable`."""
@@ -146,4 +177,25 @@ class InverseLoopController(CompiledController):
     def __repr__(self) -> str:
         return (f"InverseLoopController({self.inverse!r}, kp={self.kp:g}, ki={self.ki:g}, "
                 f"kd={self.kd:g}, sample_time={self.sample_time:g}, u_min={self.u_min:g}, "
-                f"u_max={self.u_max:g}, derivative_filter={self.derivative_filter:g})")
+                f"u_max={self.u_max:g}, derivative_filter={self.derivative_filter:g}, "
+                f"target_range=({self.target_range[0]:g}, {self.target_range[1]:g}))")
+
+
+def reachable_range(model) -> tuple[float, float]:
+    """The output of ``model`` at both ends of its ``input_range``, from its rest state: the
+    ``target_range`` of :class:`InverseLoopController` for a model whose output at the ends
+    of the input range does not depend on its state (KP and Preisach models: every hysteron
+    is down at the lower end and up at the upper end).
+
+    Raises
+    ------
+    ValidationError
+        If the model has no ``input_range``.
+    """
+    span = getattr(model, "input_range", None)
+    if span is None:
+        raise ValidationError(f"input_range of {type(model).__name__} (reachable_range) must "
+                              "be set; got None")
+    low = float(model(np.array([span[0]]))[0])
+    high = float(model(np.array([span[1]]))[0])
+    return low, high

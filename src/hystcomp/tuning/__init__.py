@@ -8,6 +8,7 @@ Both take an objective vectorised over particles, ``f(positions (m, d)) -> costs
 
 from ._swarm import evaluate_gains
 from .crossover_pso import crossover_pso
+from .inverse_loop import INVERSE_LOOP_BOUNDS, tune_inverse_loop
 from .objective import closed_loop_objective
 from .plotting import plot_convergence
 from .pso import pso
@@ -15,4 +16,4 @@ from .result import TuningResult
 from .robust import robust
 
 __all__ = ["crossover_pso", "pso", "robust", "evaluate_gains", "TuningResult", "plot_convergence",
-           "closed_loop_objective"]
+           "closed_loop_objective", "tune_inverse_loop", "INVERSE_LOOP_BOUNDS"]
