@@ -41,3 +41,16 @@ class PythonPIPlant:
         x = min(self.input_range[1], max(self.input_range[0], u))
         y, self._z = self.model.step(x, self._z)
         return y
+
+
+def stream_loop(plant, controller, reference, unchecked: bool = False) -> np.ndarray:
+    """The commands of the loop stepped by hand from reset: ``u(k) = controller.step(r(k),
+    y(k-1))``, ``y(-1) = r(0)`` (the default initial measurement of ``simulate``)."""
+    controller.reset()
+    plant.reset()
+    step = controller.step_unchecked if unchecked else controller.step
+    ym, u = float(reference[0]), []
+    for rk in reference:
+        u.append(step(float(rk), ym))
+        ym = plant.step(u[-1])
+    return np.array(u)

@@ -9,6 +9,8 @@ from hystcomp.errors import ValidationError
 from hystcomp.models import PIModel, StopPIModel
 from hystcomp.plants import PIPlant, ScheduledPlant, msma_temperature_drift, ramp_schedule
 
+from ._plants_for_tests import stream_loop
+
 
 def _sim(plant, controller, r, **kw):
     """A run of the rate-independent PI plants at a nominal 1 s sample time."""
@@ -108,13 +110,7 @@ def test_streaming_equals_the_loop_and_replay_gives_the_weights():
     ad = AdaptiveInverseFeedforward(model.inverse(), forgetting_factor=0.999,
                                     initial_covariance=1.0, min_swing=0.2)
     res = _sim(plant, ad, r)
-    ad.reset()
-    plant.reset()
-    ym, u = float(r[0]), []
-    for rk in r:
-        u.append(ad.step(float(rk), ym))
-        ym = plant.step(u[-1])
-    assert np.array_equal(np.array(u), res.u)
+    assert np.array_equal(stream_loop(plant, ad, r), res.u)
     ymeas = np.concatenate(([r[0]], res.y[:-1]))
     k, w = ad.replay(r, ymeas, every=100)
     assert k.tolist() == list(range(0, 1200, 100))

@@ -14,7 +14,7 @@ from hystcomp.plants import MSMAActuator, PIPlant
 from hystcomp.simulate import simulate, simulate_batch
 from hystcomp.tuning import tune_inverse_loop
 
-from ._plants_for_tests import demo_model
+from ._plants_for_tests import demo_model, stream_loop
 
 TS = 1e-3
 
@@ -141,13 +141,7 @@ def test_streaming_compiled_python_and_batch_agree_bitwise_with_a_bisection_inve
     assert np.array_equal(batch.u[1], compiled.u)
     one = simulate(plant, ctrl.with_params(rows[0]), ref)
     assert np.array_equal(batch.u[0], one.u)
-    ctrl.reset()
-    plant.reset()
-    ym, us = float(ref[0]), []
-    for r in ref:
-        us.append(ctrl.step_unchecked(float(r), ym))
-        ym = plant.step(us[-1])
-    assert np.array_equal(us, compiled.u)
+    assert np.array_equal(stream_loop(plant, ctrl, ref, unchecked=True), compiled.u)
 
 
 def test_any_open_loop_inverse_family_and_the_contract():
@@ -218,7 +212,7 @@ def test_reachable_range_of_a_hysteron_model_is_all_down_and_all_up():
     assert lo == 0.0 and hi == pytest.approx(model.weights.sum(), abs=1e-12)
     with pytest.raises(ValidationError, match="input_range of PIModel"):
         reachable_range(demo_model())
-    for bad, match in (((1.0, 0.0), "must satisfy w_min < w_max"), ((0.0,), "must be a pair"),
+    for bad, match in (((1.0, 0.0), r"target_range\[0\] of InverseLoopController must be < target_range\[1\]"), ((0.0,), "must be a pair"),
                        ((0.0, float("nan")), r"target_range\[1\] of InverseLoopController")):
         with pytest.raises(ValidationError, match=match):
             range_loop(bad)
@@ -241,3 +235,21 @@ def test_tuner_finds_the_deadbeat_gains_of_the_linearised_loop():
     with pytest.raises(TypeError, match="controller of tune_inverse_loop must be an "
                                         "InverseLoopController"):
         tune_inverse_loop(PIPlant(model), PID(1.0, 1.0, 0.0, TS), ref)
+
+
+# (a Preisach model of relays jumps between levels: a target inside a jump is not reachable, so
+# its loop is not linear; the bisection itself is covered by the KP case)
+@pytest.mark.parametrize("name", ["mpi", "gpi", "gpi-bisection", "kp"])
+def test_every_inverse_family_linearises_a_plant_of_its_model(name):
+    from .test_families_product import _forward_models
+
+    model = _forward_models()[name]
+    t = np.arange(300)
+    ref = model(0.5 - 0.3 * np.cos(2 * np.pi * t / 150))
+    gains = (0.2, 40.0, 1e-4)
+    ctrl = InverseLoopController.from_model(model, *gains, sample_time=TS, derivative_filter=TS)
+    res = simulate(PIPlant(model), ctrl, ref, sample_time=TS)
+    assert res.engine == "compiled"
+    # y(k) = w(k) to the inverse's accuracy (analytical: round-off; bisection: its tolerance)
+    np.testing.assert_allclose(res.y, linear_loop(ref, ref[0], *gains, TS, TS), rtol=0,
+                               atol=1e-9 * np.ptp(ref))

@@ -12,7 +12,7 @@ from ..contract import Kernel
 from ..errors import ValidationError
 from ._base import CompiledController
 from .feedforward import InverseFeedforward
-from .pid import _limit, check_limits
+from .pid import check_limits
 
 __all__ = ["InverseLoopController", "reachable_range"]
 
@@ -24,12 +24,7 @@ def _target_range(value, owner: str) -> tuple[float, float]:
     if not (isinstance(value, (tuple, list, np.ndarray)) and len(value) == 2):
         raise ValidationError(f"target_range of {owner} must be a pair (w_min, w_max); got "
                               f"{value!r}")
-    lo = _limit(value[0], "target_range[0]", owner, -math.inf)
-    hi = _limit(value[1], "target_range[1]", owner, math.inf)
-    if not lo < hi:
-        raise ValidationError(f"target_range of {owner} must satisfy w_min < w_max; got "
-                              f"{value!r}")
-    return lo, hi
+    return check_limits(value[0], value[1], owner, names=("target_range[0]", "target_range[1]"))
 
 
 class InverseLoopController(CompiledController):

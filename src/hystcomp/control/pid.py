@@ -29,13 +29,14 @@ def _limit(value, name: str, owner: str, default: float) -> float:
 
 
 def check_limits(u_min, u_max, owner: str, default_min=-math.inf,
-                 default_max=math.inf) -> tuple[float, float]:
-    """Validate a saturation range ``u_min < u_max`` (infinite ends allowed)."""
-    lo = _limit(u_min, "u_min", owner, default_min)
-    hi = _limit(u_max, "u_max", owner, default_max)
+                 default_max=math.inf, names=("u_min", "u_max")) -> tuple[float, float]:
+    """Validate a range ``u_min < u_max`` (infinite ends allowed; ``names`` of both ends
+    for the messages)."""
+    lo = _limit(u_min, names[0], owner, default_min)
+    hi = _limit(u_max, names[1], owner, default_max)
     if not lo < hi:
-        raise ValidationError(f"u_min of {owner} must be < u_max; got u_min = {lo!r}, "
-                              f"u_max = {hi!r}")
+        raise ValidationError(f"{names[0]} of {owner} must be < {names[1]}; got "
+                              f"{names[0]} = {lo!r}, {names[1]} = {hi!r}")
     return lo, hi
 
 
