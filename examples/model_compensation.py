@@ -203,8 +203,8 @@ def msma_study(quick: bool, seed: int = 2016, gains=None, paper_gains=(0.3, 200.
     input range anti-windup, derivative filter ``derivative_filter``) with the same gains:
     ``gains = (kp, ki, kd)`` for every closed-loop scenario, or ``None``: tuned per scenario
     on the best model by :func:`~hystcomp.tuning.tune_inverse_loop` (``tuning``: its budget
-    keywords) with an interference and a sensor-noise realisation of other seeds
-    (:func:`tuning_seeds`). ``n_levels`` is the KP grid (36 cell-centred levels: not a
+    keywords; criterion: the MSE with the interference, the max error without) with an
+    interference and a sensor-noise realisation of other seeds (:func:`tuning_seeds`). ``n_levels`` is the KP grid (36 cell-centred levels: not a
     divisor-related grid of the simulator's 40 node levels, so no hysteron coincides).
     """
     cfg = default_config()
@@ -271,10 +271,15 @@ def msma_study(quick: bool, seed: int = 2016, gains=None, paper_gains=(0.3, 200.
             t0 = time.perf_counter()
             template = loop_controller(best_inverse, (0.0, 300.0, 0.0), plant, ts, **options)
             tune_dist = make_interference(cfg, tune_d_seed) if dist is not None else None
+            # with the interference: the paper's MSE; without, the max error (the MSE optimum
+            # integrates faster and feeds more sensor noise into the output's max error)
+            criterion = "mse" if dist is not None else "max"
             tuned, res = tune_inverse_loop(make_plant(cfg, tune_noise_seed), template, ref,
-                                           tune_dist, seed=seed, **(tuning or {}))
+                                           tune_dist, seed=seed, criterion=criterion,
+                                           **(tuning or {}))
             g = tuned.gains
-            out["tuning"][name] = {"mse": res.fun, "evaluations": res.nfev,
+            out["tuning"][name] = {"criterion": criterion, "cost": res.fun,
+                                   "evaluations": res.nfev,
                                    "seconds": time.perf_counter() - t0}
         out["gains"][name] = list(g)
         controllers = {

@@ -34,6 +34,18 @@ def test_msma_open_loop_with_the_identified_kp_inverse(study):
     assert abs(row["best"]["true"] - row["oracle"]["true"]) < 0.3
 
 
+def test_msma_interference_with_the_inverse_loop_against_its_floors(study):
+    # fixed gains near the tuned ones (tuning is the full run's job)
+    res = study.msma_study(quick=True, scenarios=("hybrid_disturbed",),
+                           gains=(0.01, 580.0, 0.0))
+    row, floor = res["hybrid_disturbed"], res["interference_reachability_percent"]
+    # d - r > 0 needs an output below the rest position: a floor for any input
+    assert floor > res["interference_first_sample_percent"]
+    assert floor - 0.05 <= row["oracle"]["true"] <= floor + 0.15
+    assert row["best"]["true"] < 0.6 * row["paper"]["true"]
+    assert row["best"]["true"] < 1.3 * row["oracle"]["true"]
+
+
 def test_asymmetric_bouc_wen_open_loop(study):
     res = study.bouc_wen_study(quick=True)
     assert res["best"] <= 3.0

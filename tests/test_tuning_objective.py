@@ -9,6 +9,7 @@ import pytest
 
 from hystcomp.cli.main import main
 from hystcomp.control import PID, HybridController
+from hystcomp.errors import ValidationError
 from hystcomp.gains_io import load_gains
 from hystcomp.model_io import load_model, save_model
 from hystcomp.plants import MSMAActuator
@@ -49,6 +50,20 @@ def test_objective_equals_separate_simulations_and_diverged_is_inf():
     # the MSE from its definition, for one particle
     y = simulate(plant, _template().with_gains(*GAINS[0]), REF, d, start=50).y
     assert costs[0] == pytest.approx(np.mean((REF[50:] - y[50:]) ** 2), rel=1e-12)
+
+
+def test_max_criterion_is_the_largest_error_of_each_row_from_start():
+    plant = StaticPIPlant()
+    d = 0.01 * np.sin(2 * np.pi * 7 * T)
+    f = closed_loop_objective(plant, _template(), REF, d, start=50, criterion="max")
+    costs = f(GAINS)
+    assert np.isinf(costs[3])
+    for row, cost in zip(GAINS[:3], costs[:3]):
+        y = simulate(plant, _template().with_gains(*row), REF, d).y
+        assert cost == np.max(np.abs(REF[50:] - y[50:]))
+    with pytest.raises(ValidationError, match="criterion of closed_loop_objective must be "
+                                              "'mse' or 'max'; got 'rms'"):
+        closed_loop_objective(plant, _template(), REF, criterion="rms")
 
 
 def test_common_noise_makes_the_objective_a_function_of_the_gains():

@@ -20,7 +20,8 @@ INVERSE_LOOP_BOUNDS = ((0.0, 3.0), (0.0, 3000.0), (0.0, 3e-4))
 def tune_inverse_loop(plant: Any, controller: Any, reference: Any, disturbance: Any = None, *,
                       bounds: Any = INVERSE_LOOP_BOUNDS, n_particles: int = 8,
                       max_iter: int = 8, restarts: int = 2, polish_evals: int = 40,
-                      start: int = 0, seed: int | np.random.Generator | None = None,
+                      start: int = 0, criterion: str = "mse",
+                      seed: int | np.random.Generator | None = None,
                       ) -> tuple[Any, TuningResult]:
     """Tune ``(kp, ki, kd)`` of an :class:`~hystcomp.control.InverseLoopController`.
 
@@ -28,6 +29,7 @@ def tune_inverse_loop(plant: Any, controller: Any, reference: Any, disturbance: 
 
     .. math:: J(K_p, K_i, K_d) = \\frac{1}{N - k_0}\\sum_{k \\ge k_0} (r(k) - y(k))^2,
 
+    or its largest error :math:`\\max_{k \\ge k_0} |r(k) - y(k)|` (``criterion="max"``),
     with ``disturbance`` present and common random numbers for the sensor noise, minimised by
     :func:`~hystcomp.tuning.robust` (restarted PSO over the log-warped box, then a Nelder-Mead
     polish), started at the controller's gains.
@@ -50,7 +52,11 @@ def tune_inverse_loop(plant: Any, controller: Any, reference: Any, disturbance: 
         The budget of :func:`~hystcomp.tuning.robust`: about
         ``restarts * n_particles * (max_iter + 1) + polish_evals`` closed-loop runs.
     start : int, default 0
-        First sample of the MSE window.
+        First sample of the cost window.
+    criterion : {"mse", "max"}, default "mse"
+        The cost (see above). On the MSMA without interference the MSE optimum integrates
+        faster than the error-rate optimum: the max error there is set by the measurement
+        noise that the loop feeds into the output.
     seed : int, Generator or None
         Seeds the swarms (nothing else).
 
@@ -69,7 +75,8 @@ def tune_inverse_loop(plant: Any, controller: Any, reference: Any, disturbance: 
     if not isinstance(controller, InverseLoopController):
         raise TypeError("controller of tune_inverse_loop must be an InverseLoopController"
                         f"; got {type(controller).__name__}")
-    objective = closed_loop_objective(plant, controller, reference, disturbance, start=start)
+    objective = closed_loop_objective(plant, controller, reference, disturbance, start=start,
+                                      criterion=criterion)
     low = np.array([b[0] for b in bounds], dtype=np.float64)
     high = np.array([b[1] for b in bounds], dtype=np.float64)
     x0 = np.clip(np.array(controller.gains, dtype=np.float64), low, high)

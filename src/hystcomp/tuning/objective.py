@@ -13,7 +13,8 @@ __all__ = ["closed_loop_objective"]
 
 def closed_loop_objective(plant: Any, controller_template: Any, reference: Any,
                           disturbance: Any = None, *, start: int = 0,
-                          common_noise: bool = True, **simulate_options: Any) -> Callable[[np.ndarray], np.ndarray]:
+                          common_noise: bool = True, criterion: str = "mse",
+                          **simulate_options: Any) -> Callable[[np.ndarray], np.ndarray]:
     """The fitness of the paper's PID tuning as an objective vectorised over particles.
 
     .. math::
@@ -36,6 +37,9 @@ def closed_loop_objective(plant: Any, controller_template: Any, reference: Any,
         As in :func:`hystcomp.simulate.simulate_batch`.
     start : int, default 0
         First sample of the MSE window.
+    criterion : {"mse", "max"}, default "mse"
+        ``"max"``: the cost is :math:`\max_{k \ge k_0} |r(k) - y(k)|` instead (the numerator
+        of the paper's error rate; the signals are kept for it).
     common_noise : bool, default True
         Rewind the plant's noise generator to its state at this call before every evaluation,
         so that every particle of every iteration sees the same measurement-noise realisation
@@ -62,7 +66,12 @@ def closed_loop_objective(plant: Any, controller_template: Any, reference: Any,
     >>> f = closed_loop_objective(plant, template, reference)              # doctest: +SKIP
     >>> crossover_pso(f, [0.3, 200.0, 0.0], [(0, 2), (0, 2000), (0, 2e-3)])  # doctest: +SKIP
     """
+    from ..errors import ValidationError
     from ..simulate import prepared_batch
+
+    if criterion not in ("mse", "max"):
+        raise ValidationError("criterion of closed_loop_objective must be 'mse' or 'max'; got "
+                              f"{criterion!r}")
 
     rng = getattr(plant, "rng", None)
     rewind = rng.bit_generator.state if common_noise and rng is not None else None
@@ -70,12 +79,17 @@ def closed_loop_objective(plant: Any, controller_template: Any, reference: Any,
     # included); each evaluation then runs the loops only.
     run = prepared_batch(plant, controller_template, reference, disturbance, start=start,
                          **simulate_options)
+    ref = np.asarray(getattr(reference, "values", reference), dtype=np.float64)
 
     def objective(positions: np.ndarray) -> np.ndarray:
         if rewind is not None:
             rng.bit_generator.state = rewind
-        result = run(positions)
-        costs = np.array(result.mse, dtype=np.float64)
+        if criterion == "max":
+            result = run(positions, return_signals=True)
+            costs = np.max(np.abs(ref[start:] - result.y[:, start:]), axis=1)
+        else:
+            result = run(positions)
+            costs = np.array(result.mse, dtype=np.float64)
         costs[result.diverged] = np.inf
         return costs
 
