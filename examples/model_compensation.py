@@ -10,7 +10,12 @@ figure is printed beside its baseline (the paper's method, or the classical PI) 
   (``reproduce.setup.identify``, its own excitation), the selected model family's exact
   inverse, and the oracle (THEORY.md section 14: bisection on a copy of the plant's own
   hysteresis state, then the full plant; it reads the plant's internal state, so it is a
-  yardstick, never a controller).
+  yardstick, never a controller). The closed loops of the best model and the oracle are
+  :class:`~hystcomp.control.InverseLoopController` with the same gains, tuned per scenario by
+  :func:`~hystcomp.tuning.tune_inverse_loop` on interference and noise realisations of other
+  seeds; the paper's hybrid keeps its hand-tuned feedforward + PI. Two interference floors
+  are printed: the first sample, and the largest excess of the interference over the
+  reference (the element cannot retract past its rest position).
 * Asymmetric Bouc-Wen plant, open loop: classical monotone PI inverse vs the selected model.
 * Shared piezo record (``/work/shared/data``): free-run validation NRMSE of every family
   against the monotone classical PI, fitted on the first part of the record.
