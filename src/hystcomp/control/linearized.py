@@ -95,8 +95,8 @@ class InverseLoopController(CompiledController):
     Examples
     --------
     A static linear plant y = 2u (a PI model: p0 = 1 and one play of threshold 0 and weight
-    1) with its exact inverse u = y / 2: the loop is a pure
-    integrator of the error on top of the reference.
+    1) with its exact inverse u = y / 2: the loop is a pure integrator of the error on top of
+    the reference.
 
     >>> from hystcomp.models import PIModel
     >>> ctrl = InverseLoopController.from_model(PIModel(1.0, [0.0], [1.0]), kp=0.0, ki=10.0,
