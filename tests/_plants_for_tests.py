@@ -43,15 +43,15 @@ class PythonPIPlant:
         return y
 
 
-def stream(controller, plant, reference) -> np.ndarray:
-    """The commands of ``controller.step`` against ``plant.step`` over ``reference`` from a
-    reset, with the measurement of :func:`hystcomp.simulate.simulate` (``r[0]`` first, then
-    the previous output)."""
+def stream_loop(plant, controller, reference, unchecked: bool = False) -> np.ndarray:
+    """The commands of the loop stepped by hand from reset: ``u(k) = controller.step(r(k),
+    y(k-1))``, ``y(-1) = r(0)`` (the default initial measurement of ``simulate``)."""
     controller.reset()
     plant.reset()
+    step = controller.step_unchecked if unchecked else controller.step
     ym, u = float(reference[0]), []
     for rk in reference:
-        u.append(controller.step(float(rk), ym))
+        u.append(step(float(rk), ym))
         ym = plant.step(u[-1])
     return np.array(u)
 

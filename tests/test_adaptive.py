@@ -9,7 +9,7 @@ from hystcomp.errors import ValidationError
 from hystcomp.models import PIModel, StopPIModel
 from hystcomp.plants import PIPlant, ScheduledPlant, msma_temperature_drift, ramp_schedule
 
-from ._plants_for_tests import reversals_and_holds, stream
+from ._plants_for_tests import reversals_and_holds, stream_loop
 
 
 def _sim(plant, controller, r, **kw):
@@ -110,7 +110,7 @@ def test_streaming_equals_the_loop_and_replay_gives_the_weights():
     ad = AdaptiveInverseFeedforward(model.inverse(), forgetting_factor=0.999,
                                     initial_covariance=1.0, min_swing=0.2)
     res = _sim(plant, ad, r)
-    assert np.array_equal(stream(ad, plant, r), res.u)
+    assert np.array_equal(stream_loop(plant, ad, r), res.u)
     ymeas = np.concatenate(([r[0]], res.y[:-1]))
     k, w = ad.replay(r, ymeas, every=100)
     assert k.tolist() == list(range(0, 1200, 100))

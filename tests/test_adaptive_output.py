@@ -9,7 +9,7 @@ from hystcomp.errors import ValidationError
 from hystcomp.models import PIModel, StopPIModel
 from hystcomp.plants import PIPlant
 
-from ._plants_for_tests import reversals_and_holds, stream
+from ._plants_for_tests import reversals_and_holds, stream_loop
 
 MODEL = PIModel(1.0, [0.0, 0.1, 0.3], [0.5, 0.3, 0.2])
 DRIFTED = PIModel(0.8, [0.0, 0.1, 0.3], [0.4, 0.24, 0.16])  # 0.8 x the model's weights
@@ -63,7 +63,7 @@ def test_streaming_equals_the_loop_and_replay_gives_the_weights():
     r = _r(4, 1200)
     ff = OutputErrorInverseFeedforward(MODEL.inverse(), step_size=0.5, min_swing=0.2)
     res = _sim(plant, ff, r)
-    assert np.array_equal(stream(ff, plant, r), res.u)
+    assert np.array_equal(stream_loop(plant, ff, r), res.u)
     ymeas = np.concatenate(([r[0]], res.y[:-1]))
     k, w = ff.replay(r, ymeas, every=100)
     assert k.tolist() == list(range(0, 1200, 100))
