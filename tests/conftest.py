@@ -21,3 +21,12 @@ def shared_data() -> Path:
     if not SHARED_DATA.is_dir():
         pytest.skip("../shared/data is not available")
     return SHARED_DATA
+
+
+@pytest.fixture(scope="session")
+def quick_reproduction():
+    """One quick `hystcomp reproduce` study (paper chain and extra sections), shared by the
+    reproduce test files."""
+    from hystcomp.reproduce import load_config, run_study
+
+    return run_study(load_config(quick=True))

@@ -41,8 +41,8 @@ def test_cli_refuses_bad_config_before_any_work(tmp_path, capsys):
 
 
 @pytest.fixture(scope="module")
-def quick_study():
-    return run_study(load_config(quick=True))
+def quick_study(quick_reproduction):
+    return quick_reproduction
 
 
 def test_quick_study_is_deterministic_and_feedback_helps(quick_study):

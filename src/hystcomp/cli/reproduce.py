@@ -30,12 +30,13 @@ def reproduce(config_path: Path | None, out: Path, force: bool, quick: bool) -> 
     beside the paper's table) and the identified inverse (inverse.json).
     """
     from ..reproduce import load_config, prepare_outputs, run_study, write_outputs
+    from ..reproduce.figures import FIGURE_STEMS
 
     overrides = {"quick": True} if quick or quick_env() else {}
     cfg = load_config(config_path, **overrides)  # refused before any work starts
     written = prepare_outputs(out, force)
     t0 = time.perf_counter()
-    with progress_bar(total=6, desc="reproduce", unit="stage",
+    with progress_bar(total=8, desc="reproduce", unit="stage",
                       bar_format="{desc}: {n}/{total} {bar} {elapsed} {postfix}") as bar:
         def advance(stage: str) -> None:
             raise_if_pending()
@@ -50,5 +51,9 @@ def reproduce(config_path: Path | None, out: Path, force: bool, quick: bool) -> 
         m = r.metrics
         click.echo(f"{name:24s} {m['error_rate_percent']:10.2f}% {m['mse']:12.4g} "
                    f"{m['max_abs_error']:12.4g}")
-    click.echo(f"wrote {out}/ (report.md, results.json, inverse.json, {2 * 14} figures) in "
+    for section in study.sections.values():
+        for label, rate in section.summary():
+            click.echo(f"{label:40s} {rate:10.3f}%")
+    click.echo(f"wrote {out}/ (report.md, results.json, inverse.json, "
+               f"{2 * len(FIGURE_STEMS)} figures) in "
                f"{time.perf_counter() - t0:.1f} s")

@@ -125,6 +125,16 @@ RULES: dict[str, Rule] = {
 }
 
 
+def _section_rules() -> dict[str, Rule]:
+    """The keys of the extra sections, each defined in its own module."""
+    from . import compensators, families
+
+    return {**families.RULES, **compensators.RULES}
+
+
+RULES.update(_section_rules())
+
+
 def _flatten(tree: dict, prefix: str = "") -> dict[str, Any]:
     flat: dict[str, Any] = {}
     for key, value in tree.items():
@@ -209,6 +219,9 @@ def _check_together(cfg: dict[str, Any]) -> None:
     if ic["excitation_periods"] < 2:
         raise ConfigError(f"config key identification.excitation_periods must be >= 2 (two full "
                           f"periods trace the major loop first); got {ic['excitation_periods']}")
+    from . import families
+
+    families.check(cfg)
     quick = cfg["quick_overrides"] if cfg["quick"] else None
     samples = quick["reference_samples"] if quick else rc["samples"]
     n_ops = quick["identification_n_operators"] if quick else ic["n_operators"]

@@ -98,6 +98,15 @@ _SCENARIO_FIGURES = [
     (18, "hybrid_disturbed", "error", "Hybrid under interference: error"),
 ]
 
+def _section_figures() -> dict[str, Callable]:
+    """The figures of the extra sections (their own modules) by file stem."""
+    from . import compensators, families
+
+    return {"families_error": lambda st: families.figure(st.sections[families.NAME]),
+            "compensators_msma": lambda st: compensators.section_figure(
+                st.sections[compensators.NAME])}
+
+
 #: file stem -> figure builder (a function of the study), in the paper's order
 _FIGURES = dict(sorted({
     "fig03_stop_operator": lambda st: fig03_stop_operator(),
@@ -110,6 +119,8 @@ _FIGURES = dict(sorted({
     **{f"fig{n:02d}_{scenario}_{kind}": _scenario_figure(kind, scenario, title)
        for n, scenario, kind, title in _SCENARIO_FIGURES},
 }.items()))
+# the extra sections' figures, after the paper's
+_FIGURES.update(_section_figures())
 
 #: The file stems of :func:`all_figures`, known before the study runs.
 FIGURE_STEMS = tuple(_FIGURES)

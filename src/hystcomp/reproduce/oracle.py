@@ -16,6 +16,7 @@ import numpy as np
 
 from .._kernels.oracle import oracle_plant
 from ..contract import Kernel
+from ..plants import HammersteinPlant
 from ..plants.base import CompiledPlant
 
 __all__ = ["OraclePlant"]
@@ -26,11 +27,11 @@ class OraclePlant(CompiledPlant):
 
     Parameters
     ----------
-    plant : CompiledPlant
-        A plant with a ``hysteresis`` attribute (a compiled plant whose state leads the
-        plant's state, as in :class:`~hystcomp.plants.MSMAActuator` and
-        :class:`~hystcomp.plants.HammersteinPlant`) and noise of its own; the oracle draws the
-        measurement noise from the plant's generator, so it sees the noise the plant would.
+    plant : HammersteinPlant
+        A :class:`~hystcomp.plants.HammersteinPlant` (the default
+        :class:`~hystcomp.plants.MSMAActuator` is one): its ``static_plant`` is the hysteresis
+        and its state leads the plant's state. The oracle draws the measurement noise from
+        the plant's generator, so it sees the noise the plant would.
     tolerance : float, default 1e-12
         Bisection tolerance as a fraction of the input range.
 
@@ -41,12 +42,15 @@ class OraclePlant(CompiledPlant):
     interval of the current state). Units: the input is in the plant's output unit.
     """
 
-    def __init__(self, plant: CompiledPlant, tolerance: float = 1e-12) -> None:
+    def __init__(self, plant: HammersteinPlant, tolerance: float = 1e-12) -> None:
+        if not isinstance(plant, HammersteinPlant):
+            raise TypeError(f"plant of OraclePlant must be a HammersteinPlant (its static_plant "
+                            f"is the hysteresis); got {type(plant).__name__}")
         self.plant = plant
         self.tolerance = float(tolerance)
         self.input_unit = self.output_unit = plant.output_unit
         low, high = plant.input_range
-        ends = plant.hysteresis.kernel()
+        ends = plant.static_plant.kernel()
         reach = [ends.step(x, ends.params, ends.fresh_state()) for x in (low, high)]
         self.input_range = (float(reach[0]), float(reach[1]))
         super().__init__(plant.noise_rms, plant.rng, plant.sample_time)
@@ -54,7 +58,7 @@ class OraclePlant(CompiledPlant):
     def kernel(self) -> Kernel:
         """:func:`hystcomp._kernels.oracle.oracle_plant` over the plant's and its hysteresis'
         kernels."""
-        pk, hk = self.plant.kernel(), self.plant.hysteresis.kernel()
+        pk, hk = self.plant.kernel(), self.plant.static_plant.kernel()
         n, m = hk.initial_state.size, pk.initial_state.size
         low, high = self.plant.input_range
         params = (pk.params, hk.params, n, m, low, high, self.tolerance * (high - low))

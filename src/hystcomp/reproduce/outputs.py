@@ -59,6 +59,7 @@ def results_dict(study: Study) -> dict[str, Any]:
         "gains_units": ["T/mm", "T/(mm s)", "T s/mm"],
         "gains": study.gains,
         "tuning": tuning,
+        **{name: section.results() for name, section in study.sections.items()},
         "seeds": study.seeds,
         "versions": _versions(),
         "config": study.config,
@@ -128,8 +129,11 @@ def report_markdown(study: Study, res: dict, figures: list[str]) -> str:
         "0.02 mm\" is modelled as random knots every "
         f"{study.config['interference']['hold_time']:g} s, interpolated linearly, added to "
         "the output; white per-sample noise could not be rejected by any feedback.",
-        "", "## Figures", "",
+        "",
     ]
+    for section in study.sections.values():
+        lines += section.report()
+    lines += ["## Figures", ""]
     lines += [f"### {stem}\n\n![{stem}]({stem}.png)\n" for stem in figures]
     lines += ["## Timings", "", "| stage | s |", "|---|---|"]
     lines += [f"| {k} | {v:.2f} |" for k, v in study.timings.items()]

@@ -57,6 +57,8 @@ class Study(RichDisplay):
     gains: dict[str, list[float]] = field(default_factory=dict)
     tuning: dict[str, TuningResult] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+    #: extra sections (own modules): name -> section result with results() and report()
+    sections: dict[str, Any] = field(default_factory=dict)
 
     def _summary_rows(self) -> list[tuple[str, str, str]]:
         rows = []
@@ -96,7 +98,7 @@ def _effective(cfg: dict[str, Any]) -> dict[str, Any]:
 
 def _seeds(root: int) -> dict[str, int]:
     """Independent child seeds of the root seed (numpy SeedSequence spawning)."""
-    names = ("plant_noise", "interference", "crossover_pso", "pso")
+    names = ("plant_noise", "interference", "crossover_pso", "pso", "compensators")
     children = np.random.SeedSequence(root).spawn(len(names))
     return {n: int(c.generate_state(1)[0]) for n, c in zip(names, children)}
 
@@ -170,4 +172,11 @@ def run_study(config: dict[str, Any], progress: Callable[[str], None] | None = N
         if name.startswith("hybrid"):
             run(name, hybrid(study.gains[label]))
     timings["hybrid"] = time.perf_counter() - t0
+    from . import compensators, families
+
+    for section, stage in ((families, "model families beside the paper's method and the floor"),
+                           (compensators, "compensators: paper, best inverse, inversion-free")):
+        say(stage)
+        study.sections[section.NAME] = section.run(study)
+        timings[section.NAME] = study.sections[section.NAME].seconds
     return study

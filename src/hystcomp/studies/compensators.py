@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from ..contract import Kernel, playback, precompute
 from ..control import PID, HybridController, InverseFeedforward, InversionFreeFeedforward
 from ..datasets import Dataset
 from ..experiments import hysteresis_excitation, identify_inverse, record
@@ -58,8 +59,8 @@ from ..signals import one_sided_sinusoid, random_interference
 from ..simulate import simulate
 from ..tuning import closed_loop_objective, pso
 
-__all__ = ["METHODS", "COLUMNS", "CASES", "Case", "Settings", "Identified", "identify",
-           "compare", "onset_split", "table", "figure"]
+__all__ = ["METHODS", "COLUMNS", "CASES", "Case", "Settings", "Identified", "Replay",
+           "shared_record", "select", "identify", "compare", "onset_split", "table", "figure"]
 
 METHODS = ("paper", "inverse", "inversion_free")
 #: The table's error-rate columns (%).
@@ -196,6 +197,27 @@ def identify(case: Case, settings: Settings) -> Identified:
                        "selection": time.perf_counter() - t2})
 
 
+class Replay:
+    """An open-loop controller replaying the commands of ``feedforward`` over ``reference``,
+    computed once (:func:`hystcomp.contract.precompute`: bitwise what streaming it gives).
+
+    A bisection inverse costs a few tens of forward evaluations a sample; every tuning run and
+    simulation of the comparison reuses one precomputed command instead.
+    """
+
+    open_loop = True
+    tunable: tuple[str, ...] = ()
+
+    def __init__(self, feedforward, reference: np.ndarray) -> None:
+        self.feedforward = feedforward
+        self.sample_time = getattr(feedforward, "sample_time", None)
+        self.signal = precompute(feedforward.kernel(), reference)
+
+    def kernel(self) -> Kernel:
+        """:func:`hystcomp.contract.playback` of the precomputed commands."""
+        return playback(self.signal)
+
+
 def _pso(objective, bounds, settings: Settings):
     x0 = [0.5 * (lo + hi) for lo, hi in bounds]
     return pso(objective, x0, bounds, n_particles=settings.n_particles,
@@ -208,8 +230,9 @@ def _feedforwards(case: Case, paper, model, settings: Settings) -> dict:
                                      input_range=(lo, hi), substeps=settings.substeps)
     f = closed_loop_objective(case.make(), ifree, case.reference, start=case.start)
     tuned = _pso(f, [(0.0, ifree.gain_limit)], settings)
-    return {"paper": InverseFeedforward(paper),
-            "inverse": InverseFeedforward(model.inverse(), initial_state=model.inverse_state()),
+    inverse = InverseFeedforward(model.inverse(), initial_state=model.inverse_state())
+    return {"paper": Replay(InverseFeedforward(paper), case.reference),
+            "inverse": Replay(inverse, case.reference),
             "inversion_free": ifree.with_gain(float(tuned.x[0]))}
 
 

@@ -1,0 +1,245 @@
+"""Reproduction section ``families``: the best hystcomp compensator beside the paper's method
+and the benchmark-only floor (issue 11, THEORY.md sections 9-11 and 14).
+
+On the reproduction's own plant, reference, noise and interference seeds:
+
+* **paper's method here**: the reproduction's scenarios ``open_loop``, ``hybrid`` (crossover-PSO
+  gains) and ``hybrid_disturbed`` (the 2000-stop-operator inverse by RWLS);
+* **best model here**: the family :func:`~hystcomp.identification.select_model` picks by
+  free-run validation NRMSE on the held-back 30 % of one slow identification record
+  (:func:`hystcomp.studies.compensators.shared_record`: decaying one-sided loops slow against
+  the coil lag and the mechanics, so that they do not pass for hysteresis), compensated by its
+  exact inverse (:class:`~hystcomp.control.InverseFeedforward` from the model's
+  ``inverse_state()``); the hybrid is the loop u = H⁻¹[r + PI(e)]
+  (:class:`~hystcomp.control.InverseLoopController`, gains in output units);
+* **oracle floor**: the same open loop and loop structure around
+  :class:`~hystcomp.reproduce.oracle.OraclePlant`, the exact inverse of the plant's own
+  hysteresis (it reads the plant's state: a yardstick, not a controller).
+
+Every figure is given against the measured output and against the true displacement (the
+measured output without the sensor noise, the interference included: it displaces the
+actuator); the paper's simulation has no sensor noise.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..control import InverseFeedforward, InverseLoopController
+from ..datasets import Dataset
+from ..identification.selection import CANDIDATES, ModelSelection
+from ..metrics import tracking_metrics
+from ..models import PIModel
+from ..simulate import SimulationResult, simulate
+from ..studies.compensators import Case, Settings, select, shared_record
+from .config import Rule
+from .oracle import OraclePlant
+from .setup import MECHANICS_FREQUENCY, make_plant
+
+__all__ = ["RULES", "FamiliesSection", "inverse_loop", "run", "settings", "check", "case"]
+
+NAME = "families"
+#: (row, reproduction scenario of the paper's method, interference?)
+ROWS = (("open_loop", "open_loop", False), ("hybrid", "hybrid", False),
+        ("hybrid_disturbed", "hybrid_disturbed", True))
+#: The paper's printed error rates (%) of the rows (Zhou et al. 2016, section 3).
+PAPER = {"open_loop": 0.67, "hybrid": 0.38, "hybrid_disturbed": 1.65}
+#: Columns of the section's table after the paper's figure.
+COLUMNS = ("paper_method", "best", "oracle")
+
+_KEYS = {
+    "candidates": Rule(str),
+    "kp_levels": Rule(int, low=2, high=400),
+    "loops": Rule(int, low=2, high=100),
+    "loop_error": Rule(float, low=0, low_open=True, high=0.1),
+    "samples": Rule(int, low=1000, high=1_000_000),
+}
+#: Config keys of the ``[families]`` table (``[families.quick]``: the quick run's values).
+RULES: dict[str, Rule] = {
+    **{f"{NAME}.{k}": r for k, r in _KEYS.items()},
+    f"{NAME}.gains": Rule(list, length=2),
+    **{f"{NAME}.quick.{k}": r for k, r in _KEYS.items() if k != "kp_levels"},
+}
+
+
+def settings(cfg: dict[str, Any]) -> dict[str, Any]:
+    """The ``[families]`` values this run uses (``[families.quick]`` over them when ``quick``)."""
+    s = {k: v for k, v in cfg[NAME].items() if k != "quick"}
+    if cfg["quick"]:
+        s.update(cfg[NAME]["quick"])
+    return s
+
+
+def check(cfg: dict[str, Any]) -> None:
+    """The rules of the ``[families]`` values beyond their types and ranges."""
+    from ..errors import ConfigError
+
+    for key, table in (("families.candidates", cfg[NAME]),
+                       ("families.quick.candidates", cfg[NAME]["quick"])):
+        names = table["candidates"].split()
+        bad = [n for n in names if n not in CANDIDATES]
+        if not names or bad or len(set(names)) < len(names):
+            raise ConfigError(f"config key {key} must be a space-separated list of distinct "
+                              f"families out of {', '.join(CANDIDATES)}; got "
+                              f"{table['candidates']!r}")
+
+
+def case(cfg: dict[str, Any], noise_seed: int, reference: np.ndarray, start: int = 0,
+         interference: np.ndarray | None = None) -> Case:
+    """The reproduction's MSMA as a :class:`~hystcomp.studies.compensators.Case` (its lag: coil
+    time constant plus 2 zeta / omega_n of the mechanics)."""
+    p = cfg["plant"]
+    lag = p["coil_time_constant"] + (2 * 0.7 / (2 * np.pi * MECHANICS_FREQUENCY)
+                                     if p["mechanics"] else 0.0)
+    tc = cfg["tuning"]
+    bounds = tuple(zip(tc["bounds_low"][:2], tc["bounds_high"][:2]))
+    return Case("msma", lambda: make_plant(cfg, noise_seed), p["sample_time"], reference, lag,
+                bounds, settings(cfg)["kp_levels"], start=start, interference=interference)
+
+
+def study_settings(cfg: dict[str, Any]) -> Settings:
+    """The record and selection settings as :class:`~hystcomp.studies.compensators.Settings`."""
+    s = settings(cfg)
+    return Settings(candidates=tuple(s["candidates"].split()), loops=s["loops"],
+                    loop_error=s["loop_error"], samples=s["samples"])
+
+
+def inverse_loop(inverse: InverseFeedforward, gains, sample_time: float,
+                 input_range: tuple[float, float]) -> InverseLoopController:
+    """The best hybrid structure u = sat(H⁻¹[r + kp e + ki Ts Σe]) (output-unit gains
+    ``(kp, ki)``), saturated and with its anti-windup at ``input_range``."""
+    return InverseLoopController(inverse, gains[0], gains[1], 0.0, sample_time=sample_time,
+                                 u_min=input_range[0], u_max=input_range[1])
+
+
+def _metrics(res: SimulationResult, noise: np.ndarray) -> dict[str, dict[str, float]]:
+    """Error rate, RMSE and max |e| against the measured output and the true displacement
+    (``y - noise``: the same sensor-noise draw the run saw)."""
+    out = {}
+    for label, e in (("measured", res.e), ("true", res.e + noise)):
+        m = tracking_metrics(e, res.reference, res.start)
+        out[label] = {k: m[k] for k in ("error_rate_percent", "rmse", "max_abs_error")}
+    return out
+
+
+@dataclass
+class FamiliesSection:
+    """What the ``families`` section computed."""
+
+    data: Dataset
+    selection: ModelSelection
+    gains: list[float]
+    rows: dict[str, dict[str, Any]]
+    simulations: dict[tuple[str, str], SimulationResult]
+    seconds: float
+
+    def results(self) -> dict[str, Any]:
+        """The section's entry in ``results.json``."""
+        return {"best": self.selection.best, "selection": self.selection.table,
+                "identification_samples": int(self.data.u.size),
+                "inverse_loop_gains": {"kp": self.gains[0], "ki_per_s": self.gains[1]},
+                "paper_error_rate_percent": PAPER, "scenarios": self.rows,
+                "seconds": self.seconds}
+
+    def report(self) -> list[str]:
+        """The section of ``report.md``."""
+        lines = ["## Model families: paper | paper's method here | best model here | "
+                 "oracle floor", "",
+                 "| scenario | paper | paper's method here | best model here "
+                 f"({self.selection.best}) | oracle floor |", "|---|---|---|---|---|"]
+        for name, *_ in ROWS:
+            row = self.rows[name]
+            cells = " | ".join(f"{row[c]['measured']['error_rate_percent']:.3f} / "
+                               f"{row[c]['true']['error_rate_percent']:.3f} %" for c in COLUMNS)
+            lines.append(f"| {name} | {PAPER[name]:.2f} % | {cells} |")
+        sel = ", ".join(f"{r['name']} {r['validation_nrmse_percent']:.3f} %"
+                        for r in self.selection.table)
+        lines += [
+            "", "Error rate, measured output / true (noise-free) displacement. The paper's "
+            "simulation has no sensor noise, so compare its figures with the true column; on "
+            "the measured output the 1 µm sensor noise alone puts about 0.4 % into this "
+            "max-error metric.", "",
+            f"- **Best model.** `select_model` on one slow identification record "
+            f"({self.data.u.size} samples of decaying loops; free-run validation "
+            f"NRMSE on the held-back 30 %: {sel}) picks `{self.selection.best}`; its exact "
+            "inverse is the feedforward. The hybrid is u = H⁻¹[r + PI(e)] "
+            f"(`InverseLoopController`, kp {self.gains[0]:g}, ki {self.gains[1]:g} 1/s, in "
+            "output units) for the best model and the oracle; the paper's method keeps its "
+            "own structure and crossover-PSO gains.",
+            "- **Oracle floor.** The exact inverse of the plant's own hysteresis, solved from "
+            "the plant's internal state each sample (`hystcomp.reproduce.oracle`, THEORY.md "
+            "section 14): a benchmark yardstick, not a controller. What it leaves is the coil "
+            "lag, the mechanics and the noise; no static compensator does better except by "
+            "chance cancellation in a max metric.", ""]
+        return lines
+
+    def summary(self) -> list[tuple[str, float]]:
+        """(label, measured error rate %) of the best model's rows, for the command line."""
+        return [(f"best model ({self.selection.best}) {n}",
+                 self.rows[n]["best"]["measured"]["error_rate_percent"]) for n, *_ in ROWS]
+
+
+def run(study) -> FamiliesSection:
+    """Run the section on a finished paper study (its plant settings, seeds, reference,
+    interference and simulations); stored in ``study.sections["families"]``."""
+    t0 = time.perf_counter()
+    cfg, seeds = study.config, study.seeds
+    s = settings(cfg)
+    ts = cfg["plant"]["sample_time"]
+    ref = study.reference
+    start = study.simulations["open_loop"].start
+
+    def plant():
+        return make_plant(cfg, seeds["plant_noise"])
+
+    noise = plant().measurement_noise(ref.values.size)
+    c = case(cfg, seeds["plant_noise"], ref.values, start)
+    data = shared_record(c, study_settings(cfg))
+    selection = select(c, study_settings(cfg), data)
+    best = selection.model
+    u_range = plant().input_range
+    oracle_range = OraclePlant(plant()).input_range
+    identity = InverseFeedforward.from_model(PIModel(0.5, [0.0], [0.5]))  # y = x
+    gains = [float(g) for g in s["gains"]]
+    best_ff = InverseFeedforward.from_model(best)
+    sims: dict[tuple[str, str], SimulationResult] = {}
+    rows: dict[str, dict[str, Any]] = {}
+    for name, paper_scenario, disturbed in ROWS:
+        d = study.interference if disturbed else None
+        # the open loop is the same loop with zero gains (u = H^-1[r]): one compiled loop each
+        g = (0.0, 0.0) if name == "open_loop" else gains
+        best_ctl = inverse_loop(best_ff, g, ts, u_range)
+        oracle_ctl = inverse_loop(identity, g, ts, oracle_range)
+        sims[(name, "paper_method")] = study.simulations[paper_scenario]
+        sims[(name, "best")] = simulate(plant(), best_ctl, ref, d, start=start)
+        sims[(name, "oracle")] = simulate(OraclePlant(plant()), oracle_ctl, ref, d, start=start)
+        rows[name] = {col: _metrics(sims[(name, col)], noise) for col in COLUMNS}
+        rows[name]["paper"] = {"error_rate_percent": PAPER[name]}
+    return FamiliesSection(data, selection, gains, rows, sims,
+                           time.perf_counter() - t0)
+
+
+def figure(section: FamiliesSection):
+    """Tracking error (measured) of the paper's method, the best model and the oracle floor in
+    the three rows; a matplotlib ``Figure``."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 8), layout="constrained")
+    axes = fig.subplots(len(ROWS), 1, sharex=True)
+    labels = {"paper_method": "paper's method", "best": f"best ({section.selection.best})",
+              "oracle": "oracle floor"}
+    for ax, (name, *_) in zip(axes, ROWS):
+        for col in COLUMNS:
+            res = section.simulations[(name, col)]
+            rate = section.rows[name][col]["measured"]["error_rate_percent"]
+            ax.plot(res.t, res.e * 1000, lw=0.7, label=f"{labels[col]} ({rate:.3f} %)")
+        ax.set_ylabel(f"e [µm], {name.replace('_', ' ')}")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle("Model families: paper's method, best model, oracle floor")
+    return fig

@@ -1,0 +1,234 @@
+"""The extra sections of `hystcomp reproduce` (issues 11 and 18) on the quick settings:
+``families`` (paper | paper's method here | best model here | oracle floor, measured and true)
+and ``compensators`` (paper method, best inverse-based, inversion-free on equal terms).
+
+Every comparison is between figures of the same run (same plant, seeds and reference).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+
+from hystcomp.cli import main
+from hystcomp.errors import ConfigError
+from hystcomp.experiments import identify_inverse
+from hystcomp.metrics import error_rate_percent
+from hystcomp.plants import HammersteinPlant, MSMAActuator, PreisachPlant
+from hystcomp.plants.dynamics import LinearDynamics
+from hystcomp.reproduce import compensators, families, load_config, results_dict
+from hystcomp.reproduce.outputs import report_markdown
+from hystcomp.reproduce.oracle import OraclePlant
+from hystcomp.reproduce.setup import make_plant
+from hystcomp.simulate import simulate
+from hystcomp.studies.compensators import COLUMNS, METHODS
+
+ROWS = ("open_loop", "hybrid", "hybrid_disturbed")
+
+
+@pytest.fixture(scope="module")
+def study(quick_reproduction):
+    return quick_reproduction
+
+
+@pytest.fixture(scope="module")
+def res(study):
+    return results_dict(study)
+
+
+def _rate(res, row, col, kind="measured"):
+    return res["families"]["scenarios"][row][col][kind]["error_rate_percent"]
+
+
+def test_families_rows_have_measured_and_true_metrics(res):
+    fam = res["families"]
+    assert fam["best"] == "kp" and fam["paper_error_rate_percent"] == {
+        "open_loop": 0.67, "hybrid": 0.38, "hybrid_disturbed": 1.65}  # Zhou et al., section 3
+    for row in ROWS:
+        for col in ("paper_method", "best", "oracle"):
+            cell = fam["scenarios"][row][col]
+            for kind in ("measured", "true"):
+                assert set(cell[kind]) == {"error_rate_percent", "rmse", "max_abs_error"}
+                assert np.isfinite(list(cell[kind].values())).all()
+            # measured error = true error - noise (independent of it, sigma = 1 um, N = 1e4
+            # samples): rmse_m^2 - rmse_t^2 - sigma^2 is the cross term 2 mean(e n) (standard
+            # deviation 2 rmse_t sigma / sqrt(N)) plus the noise's sample-variance error
+            # (sigma^2 sqrt(2 / N)); both within 4 standard deviations
+            m, t, sigma = cell["measured"]["rmse"], cell["true"]["rmse"], 1e-3
+            assert abs(m ** 2 - t ** 2 - sigma ** 2) <= 4 * (2 * t * sigma / 100
+                                                              + sigma ** 2 * np.sqrt(2e-4))
+    # the paper's method here is the reproduction's own scenario, not a rerun
+    assert _rate(res, "open_loop", "paper_method") == res["scenarios"]["open_loop"][
+        "error_rate_percent"]
+    assert _rate(res, "hybrid_disturbed", "paper_method") == res["scenarios"][
+        "hybrid_disturbed"]["error_rate_percent"]
+
+
+def test_true_displacement_is_the_noise_free_plant_on_the_same_input(study):
+    """Independent route: the same commands through the plant without sensor noise, plus the
+    interference (it displaces the actuator; noise does not)."""
+    sec = study.sections["families"]
+    quiet = copy.deepcopy(study.config)
+    quiet["plant"]["noise_rms"] = 0.0
+    r = study.reference.values
+    for row in ("open_loop", "hybrid_disturbed"):
+        sim = sec.simulations[(row, "best")]
+        y = make_plant(quiet, 0).simulate(sim.u) + sim.output_disturbance
+        assert sec.rows[row]["best"]["true"]["error_rate_percent"] == pytest.approx(
+            error_rate_percent(r - y, r), rel=1e-9)
+
+
+def test_best_model_beats_the_paper_method_open_loop_and_meets_the_target(res):
+    best, paper = _rate(res, "open_loop", "best"), _rate(res, "open_loop", "paper_method")
+    assert best <= 1.0 and best < 0.2 * paper
+    # feedback through the exact inverse beats the paper's hybrid against the true output
+    assert _rate(res, "hybrid", "best", "true") < _rate(res, "hybrid", "paper_method", "true")
+
+
+def test_oracle_is_the_floor_under_feedback(res):
+    """The oracle inverts the plant's own hysteresis exactly; with feedback it is the floor in
+    every metric. (Open loop, the identified model also absorbs part of the coil lag as loop
+    width, which the oracle by definition leaves; the report says so.)"""
+    for row in ("hybrid", "hybrid_disturbed"):
+        for kind in ("measured", "true"):
+            o = res["families"]["scenarios"][row]["oracle"][kind]
+            b = res["families"]["scenarios"][row]["best"][kind]
+            assert o["error_rate_percent"] <= b["error_rate_percent"]
+            assert o["rmse"] <= b["rmse"]
+
+
+def _relays():
+    """60 relays with distinct random thresholds alpha > beta in (0, 1) (seeded)."""
+    ab = np.sort(np.random.default_rng(5).uniform(0.02, 0.98, (60, 2)), axis=1)
+    return ab[:, 1], ab[:, 0]
+
+
+@pytest.mark.parametrize("make", [
+    lambda: MSMAActuator(coil_time_constant=None, natural_frequency=None, noise_rms=0.0,
+                         sample_time=1e-4),
+    lambda: HammersteinPlant(PreisachPlant(*_relays(), np.full(60, 1 / 60), (0.0, 1.0)),
+                             LinearDynamics.second_order(1e9, 1.0, 1e-4), sample_time=1e-4),
+], ids=["msma-static", "preisach"])
+def test_oracle_inverts_a_static_plant_exactly(make):
+    """Without dynamics and noise the plant preceded by its own inverse is the identity (to
+    the bisection tolerance), for a KP and a Preisach hysteresis alike."""
+    plant = OraclePlant(make())
+    lo, hi = plant.input_range
+    t = np.arange(4000) * 1e-4
+    v = lo + (hi - lo) * (0.5 - 0.45 * np.cos(2 * np.pi * 3 * t) * np.exp(-t))
+    y = plant.simulate(v)
+    # a Preisach plant is a staircase of 60 relays of weight 1/60 with distinct thresholds:
+    # the bisection stops at the first step that reaches v, one relay's weight away at most
+    step = 0.0 if isinstance(plant.plant, MSMAActuator) else 1 / 60
+    assert np.all(np.abs(y - v) <= step + 1e-9)
+
+
+def test_compensators_table_on_equal_terms(res, study):
+    comp = res["compensators"]
+    assert set(comp["rows"]) == set(METHODS) and comp["model"] == "kp"
+    assert comp["budget"] == [4, 3] and comp["paper_inverse"] == "reproduction"
+    for row in comp["rows"].values():
+        assert all(np.isfinite(row[c]) for c in COLUMNS)
+        assert row["hybrid"] == pytest.approx(max(row["hybrid_onset"], row["hybrid_elsewhere"]),
+                                              rel=1e-12)
+    assert 0.0 < comp["inversion_free_gain"] <= comp["gain_limit"]
+    # the verdict is the difference of the table's cells
+    f, i = comp["rows"]["inversion_free"], comp["rows"]["inverse"]
+    assert comp["verdict"]["hybrid"] == f["hybrid"] - i["hybrid"]
+    # the best inverse's open loop is the families section's (same feedforward, plant, noise)
+    assert i["open_loop"] == pytest.approx(_rate(res, "open_loop", "best"), rel=1e-12)
+    # the inversion-free loss sits at the onset, where the model's slope vanishes
+    assert f["hybrid_onset"] > f["hybrid_elsewhere"] and f["hybrid_onset"] > i["hybrid_onset"]
+
+
+def test_report_has_the_section_tables(study, res):
+    text = report_markdown(study, res, [])
+    assert ("| scenario | paper | paper's method here | best model here (kp) | oracle floor |"
+            in text)
+    assert "| method | open loop | open loop + interference | hybrid | hybrid + interference" \
+           " | hybrid, onset window | hybrid, elsewhere | PI gains |" in text
+    for row in ROWS:
+        assert f"| {row} | " in text
+    assert "Inversion-free + PI loses against the best inverse-based hybrid by" in text
+    assert "| families |" in text and "| compensators |" in text  # timings
+
+
+def _rerun(study, section, **table):
+    cfg = copy.deepcopy(study.config)
+    for key, value in table.items():
+        node = cfg
+        *heads, last = key.split("__")
+        for h in heads:
+            node = node[h]
+        node[last] = value
+    other = dataclasses.replace(study, config=cfg, sections=dict(study.sections))
+    return section.run(other)
+
+
+def test_non_default_section_config_is_honoured(study):
+    fam = _rerun(study, families, families__kp_levels=20, families__gains=[0.2, 150.0],
+                 families__quick__samples=6000)
+    model = fam.selection.model
+    lo, hi = model.input_range
+    grid = (np.unique(model.alpha) - lo) / ((hi - lo) / 20) - 0.5  # cell-centred levels j
+    assert np.allclose(grid, np.round(grid), atol=1e-9) and grid.max() <= 19
+    assert fam.gains == [0.2, 150.0]
+    assert fam.results()["inverse_loop_gains"] == {"kp": 0.2, "ki_per_s": 150.0}
+    assert 6000 <= fam.data.u.size < 6000 * 1.1  # decimated to about `samples`
+    comp = _rerun(study, compensators, compensators__substeps=2,
+                  compensators__paper_inverse="shared_record",
+                  compensators__quick__n_particles=2, compensators__quick__max_iter=2)
+    base = study.sections["compensators"].result
+    # the step-size limit K Ts s_max / n <= 1 is proportional to the sub-steps n
+    assert comp.result["gain_limit"] == pytest.approx(base["gain_limit"] / 2, rel=1e-12)
+    assert comp.result["budget"] == [2, 2]
+    # the paper's inverse refitted on the shared record (200 operators in quick mode)
+    ref = study.reference.values
+    fit = identify_inverse(study.sections["families"].data, n_operators=200,
+                           solver="seminormal").model
+    sim = simulate(make_plant(study.config, study.seeds["plant_noise"]),
+                   _feedforward(fit), ref)
+    assert comp.result["rows"]["paper"]["open_loop"] == pytest.approx(
+        sim.metrics["error_rate_percent"], rel=1e-12)
+
+
+def _feedforward(model):
+    from hystcomp.control import InverseFeedforward
+
+    return InverseFeedforward(model)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[families]\nfoo = 1\n", r"unknown config key families.foo"),
+    ("[families.quick]\nkp_levels = 3\n", r"unknown config key families.quick.kp_levels"),
+    ("[compensators.quick]\nsubsteps = 2\n", r"unknown config key compensators.quick.substeps"),
+    ("[families]\ncandidates = 'kp spline'\n", r"config key families.candidates must be a "
+     r"space-separated list of distinct families out of pi, mpi, gpi, kp, preisach; got "
+     r"'kp spline'"),
+    ("[families.quick]\ncandidates = 'kp kp'\n", r"families.quick.candidates must be"),
+    ("[families]\ncandidates = ' '\n", r"families.candidates must be"),
+    ("[families]\nsamples = 999\n", r"families.samples must be an integer >= 1000 <= 1e\+06"),
+    ("[families]\ngains = [0.0, 1.0, 2.0]\n", r"families.gains must be a list of 2 numbers"),
+    ("[compensators]\npaper_inverse = 'mine'\n",
+     r"compensators.paper_inverse must be a string one of 'reproduction', 'shared_record'"),
+    ("[compensators]\nsubsteps = 0\n", r"compensators.substeps must be an integer >= 1"),
+    ("[compensators.quick]\nmax_iter = 0\n", r"compensators.quick.max_iter must be"),
+])
+def test_bad_section_config_is_refused(tmp_path, text, message):
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=message):
+        load_config(path)
+
+
+def test_cli_refuses_bad_section_config_before_any_work(tmp_path, capsys):
+    path = tmp_path / "c.toml"
+    path.write_text("[families]\ncandidates = 'kp nope'\n")
+    out = tmp_path / "results"
+    assert main(["reproduce", "--config", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "families.candidates" in err and "\n" not in err
+    assert not out.exists()
