@@ -22,6 +22,21 @@ from hystcomp.reproduce.outputs import MARKER, output_names
     ("[tuning]\nbounds_low = [3.0, 0.0, 0.0]\n", r"tuning.bounds_low\[0\] must be < "),
     ("seed = -1\n", r"config key seed must be an integer >= 0; got -1"),
     ("[plant\n", r"c.toml: invalid TOML: .* \(at line 1, column 7\)"),
+    # the extra sections' tables (hystcomp.reproduce.families / .compensators)
+    ("[families]\nfoo = 1\n", r"unknown config key families.foo"),
+    ("[families.quick]\nkp_levels = 3\n", r"unknown config key families.quick.kp_levels"),
+    ("[compensators.quick]\nsubsteps = 2\n", r"unknown config key compensators.quick.substeps"),
+    ("[families]\ncandidates = 'kp spline'\n", r"config key families.candidates must be a "
+     r"space-separated list of distinct families out of pi, mpi, gpi, kp, preisach; got "
+     r"'kp spline'"),
+    ("[families.quick]\ncandidates = 'kp kp'\n", r"families.quick.candidates must be"),
+    ("[families]\ncandidates = ' '\n", r"families.candidates must be"),
+    ("[families]\nsamples = 999\n", r"families.samples must be an integer >= 1000 <= 1e\+06"),
+    ("[families]\ngains = [0.0, 1.0, 2.0]\n", r"families.gains must be a list of 2 numbers"),
+    ("[compensators]\npaper_inverse = 'mine'\n",
+     r"compensators.paper_inverse must be a string one of 'reproduction', 'shared_record'"),
+    ("[compensators]\nsubsteps = 0\n", r"compensators.substeps must be an integer >= 1"),
+    ("[compensators.quick]\nmax_iter = 0\n", r"compensators.quick.max_iter must be"),
 ])
 def test_bad_config_is_refused_naming_the_key(tmp_path, text, message):
     path = tmp_path / "c.toml"
@@ -30,13 +45,16 @@ def test_bad_config_is_refused_naming_the_key(tmp_path, text, message):
         load_config(path)
 
 
-def test_cli_refuses_bad_config_before_any_work(tmp_path, capsys):
+@pytest.mark.parametrize("text, key", [("[reference]\nsamples = 3\n", "reference.samples"),
+                                       ("[families]\ncandidates = 'kp nope'\n",
+                                        "families.candidates")])
+def test_cli_refuses_bad_config_before_any_work(tmp_path, capsys, text, key):
     path = tmp_path / "c.toml"
-    path.write_text("[reference]\nsamples = 3\n")
+    path.write_text(text)
     out = tmp_path / "results"
     assert main(["reproduce", "--config", str(path), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
-    assert "reference.samples" in err and "\n" not in err
+    assert key in err and "\n" not in err
     assert not out.exists()
 
 

@@ -1,4 +1,5 @@
-"""The extra sections of `hystcomp reproduce` (issues 11 and 18) on the quick settings:
+"""The extra sections of `hystcomp reproduce` (issues 11 and 18) on the quick settings (their
+config refusals are in test_reproduce.py):
 ``families`` (paper | paper's method here | best model here | oracle floor, measured and true)
 and ``compensators`` (paper method, best inverse-based, inversion-free on equal terms).
 
@@ -13,13 +14,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from hystcomp.cli import main
-from hystcomp.errors import ConfigError
+from hystcomp.control import InverseFeedforward
 from hystcomp.experiments import identify_inverse
 from hystcomp.metrics import error_rate_percent
 from hystcomp.plants import HammersteinPlant, MSMAActuator, PreisachPlant
 from hystcomp.plants.dynamics import LinearDynamics
-from hystcomp.reproduce import compensators, families, load_config, results_dict
+from hystcomp.reproduce import compensators, families, results_dict
 from hystcomp.reproduce.outputs import report_markdown
 from hystcomp.reproduce.oracle import OraclePlant
 from hystcomp.reproduce.setup import make_plant
@@ -190,45 +190,6 @@ def test_non_default_section_config_is_honoured(study):
     fit = identify_inverse(study.sections["families"].data, n_operators=200,
                            solver="seminormal").model
     sim = simulate(make_plant(study.config, study.seeds["plant_noise"]),
-                   _feedforward(fit), ref)
+                   InverseFeedforward(fit), ref)
     assert comp.result["rows"]["paper"]["open_loop"] == pytest.approx(
         sim.metrics["error_rate_percent"], rel=1e-12)
-
-
-def _feedforward(model):
-    from hystcomp.control import InverseFeedforward
-
-    return InverseFeedforward(model)
-
-
-@pytest.mark.parametrize("text, message", [
-    ("[families]\nfoo = 1\n", r"unknown config key families.foo"),
-    ("[families.quick]\nkp_levels = 3\n", r"unknown config key families.quick.kp_levels"),
-    ("[compensators.quick]\nsubsteps = 2\n", r"unknown config key compensators.quick.substeps"),
-    ("[families]\ncandidates = 'kp spline'\n", r"config key families.candidates must be a "
-     r"space-separated list of distinct families out of pi, mpi, gpi, kp, preisach; got "
-     r"'kp spline'"),
-    ("[families.quick]\ncandidates = 'kp kp'\n", r"families.quick.candidates must be"),
-    ("[families]\ncandidates = ' '\n", r"families.candidates must be"),
-    ("[families]\nsamples = 999\n", r"families.samples must be an integer >= 1000 <= 1e\+06"),
-    ("[families]\ngains = [0.0, 1.0, 2.0]\n", r"families.gains must be a list of 2 numbers"),
-    ("[compensators]\npaper_inverse = 'mine'\n",
-     r"compensators.paper_inverse must be a string one of 'reproduction', 'shared_record'"),
-    ("[compensators]\nsubsteps = 0\n", r"compensators.substeps must be an integer >= 1"),
-    ("[compensators.quick]\nmax_iter = 0\n", r"compensators.quick.max_iter must be"),
-])
-def test_bad_section_config_is_refused(tmp_path, text, message):
-    path = tmp_path / "c.toml"
-    path.write_text(text)
-    with pytest.raises(ConfigError, match=message):
-        load_config(path)
-
-
-def test_cli_refuses_bad_section_config_before_any_work(tmp_path, capsys):
-    path = tmp_path / "c.toml"
-    path.write_text("[families]\ncandidates = 'kp nope'\n")
-    out = tmp_path / "results"
-    assert main(["reproduce", "--config", str(path), "--out", str(out)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "families.candidates" in err and "\n" not in err
-    assert not out.exists()

@@ -27,7 +27,10 @@ def reproduce(config_path: Path | None, out: Path, force: bool, quick: bool) -> 
     """Reproduce the paper (Zhou et al. 2016) on the MSMA actuator: figures, results, report.
 
     Writes figures 3, 7-18 and the PSO convergence plot, results.json, report.md (this run
-    beside the paper's table) and the identified inverse (inverse.json).
+    beside the paper's table) and the identified inverse (inverse.json); then the extra
+    sections: the best model family and the oracle floor beside the paper's method
+    (families_error), and paper method, best inverse-based and inversion-free compensation on
+    equal terms (compensators_msma).
     """
     from ..reproduce import load_config, prepare_outputs, run_study, write_outputs
     from ..reproduce.figures import FIGURE_STEMS
@@ -52,8 +55,8 @@ def reproduce(config_path: Path | None, out: Path, force: bool, quick: bool) -> 
         click.echo(f"{name:24s} {m['error_rate_percent']:10.2f}% {m['mse']:12.4g} "
                    f"{m['max_abs_error']:12.4g}")
     for section in study.sections.values():
-        for label, rate in section.summary():
-            click.echo(f"{label:40s} {rate:10.3f}%")
+        for line in section.summary():
+            click.echo(line)
     click.echo(f"wrote {out}/ (report.md, results.json, inverse.json, "
                f"{2 * len(FIGURE_STEMS)} figures) in "
                f"{time.perf_counter() - t0:.1f} s")

@@ -104,12 +104,20 @@ class CompensatorsSection:
             f"by {abs(v['hybrid']):.3f} points ({f['hybrid']:.3f} against {i['hybrid']:.3f} %); "
             f"the difference is largest {where}: onset window {f['hybrid_onset']:.3f} against "
             f"{i['hybrid_onset']:.3f} %, elsewhere {f['hybrid_elsewhere']:.3f} against "
-            f"{i['hybrid_elsewhere']:.3f} %. At the onset the model's slope vanishes, so the "
-            "internal-model integral loop, whose lag is about (dr/dt) / (K s), trails the "
-            "reference, while the exact inverse jumps across the dead zone. With the "
-            f"interference: {f['hybrid_disturbed']:.3f} against {i['hybrid_disturbed']:.3f} %.",
-            ""]
+            f"{i['hybrid_elsewhere']:.3f} %. {self._why(where)} With the interference: "
+            f"{f['hybrid_disturbed']:.3f} against {i['hybrid_disturbed']:.3f} %.", ""]
         return lines
+
+    @staticmethod
+    def _why(where: str) -> str:
+        """The mechanism behind the window where the inversion-free hybrid differs most."""
+        lag = ("the internal-model integral loop lags the reference by about (dr/dt) / (K s) "
+               "(s the model's slope), which the exact inverse does not")
+        if where == "in the onset window":
+            return (f"At the onset the model's slope s vanishes, and {lag}: it trails the "
+                    "reference across the dead zone that the inverse jumps.")
+        return (f"Away from the onset the reference moves fastest, and {lag}: the lag is "
+                "largest mid-stroke.")
 
     def _paper_text(self) -> str:
         if self.paper_inverse == "reproduction":
@@ -117,10 +125,12 @@ class CompensatorsSection:
                     "`paper_inverse = \"shared_record\"` refits it on the shared record)")
         return "refitted on the shared record"
 
-    def summary(self) -> list[tuple[str, float]]:
-        """(label, error rate %) of every method's undisturbed hybrid, for the command line."""
-        return [(f"compare {_LABELS[n]} hybrid", self.result["rows"][n]["hybrid"])
-                for n in METHODS]
+    def summary(self) -> list[str]:
+        """The section's lines of the command's output: every method's error rates (%)."""
+        rows = self.result["rows"]
+        return [f"compare {_LABELS[n]:<19} open loop {rows[n]['open_loop']:.3f}  hybrid "
+                f"{rows[n]['hybrid']:.3f}  hybrid + interference "
+                f"{rows[n]['hybrid_disturbed']:.3f}  (%)" for n in METHODS]
 
 
 def run(study) -> CompensatorsSection:

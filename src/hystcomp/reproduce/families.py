@@ -173,14 +173,34 @@ class FamiliesSection:
             "- **Oracle floor.** The exact inverse of the plant's own hysteresis, solved from "
             "the plant's internal state each sample (`hystcomp.reproduce.oracle`, THEORY.md "
             "section 14): a benchmark yardstick, not a controller. What it leaves is the coil "
-            "lag, the mechanics and the noise; no static compensator does better except by "
-            "chance cancellation in a max metric.", ""]
+            "lag, the mechanics and the noise. " + self._open_loop_note(), ""]
         return lines
 
-    def summary(self) -> list[tuple[str, float]]:
-        """(label, measured error rate %) of the best model's rows, for the command line."""
-        return [(f"best model ({self.selection.best}) {n}",
-                 self.rows[n]["best"]["measured"]["error_rate_percent"]) for n, *_ in ROWS]
+    def _open_loop_note(self) -> str:
+        """Whether the best model's open loop is above the floor, and why it may not be."""
+        ol = self.rows["open_loop"]
+        b, o = (ol[c]["true"]["rmse"] for c in ("best", "oracle"))
+        if b >= o:
+            return (f"Open loop the best model's true RMSE ({b * 1000:.2f} µm) is "
+                    f"{b / o:.2f} times the floor's ({o * 1000:.2f} µm).")
+        return (f"Open loop the best model is below it (true RMSE {b * 1000:.2f} against "
+                f"{o * 1000:.2f} µm): identified on the plant itself, it takes part of the "
+                "coil lag and the mechanics, at the record's loop rate, as loop width and so "
+                "pre-compensates some of the lag the oracle leaves by definition; with "
+                "feedback the oracle is the floor again.")
+
+    def summary(self) -> list[str]:
+        """The section's lines of the command's output: error rate measured / true (%) of
+        every column in every row."""
+        head = {"paper_method": "paper's method", "best": f"best ({self.selection.best})",
+                "oracle": "oracle floor"}
+        lines = []
+        for name, *_ in ROWS:
+            row = self.rows[name]
+            cells = "  ".join(f"{head[c]} {row[c]['measured']['error_rate_percent']:.3f} / "
+                              f"{row[c]['true']['error_rate_percent']:.3f}" for c in COLUMNS)
+            lines.append(f"families {name:<17} {cells}  (% measured / true)")
+        return lines
 
 
 def run(study) -> FamiliesSection:
