@@ -83,7 +83,9 @@ def test_cli_writes_every_output(tmp_path, capsys):
     for stem in ("fig03_stop_operator", "fig07_compensation_signal", "fig12_open_loop_disturbed_tracking",
                  "fig18_hybrid_disturbed_error", "pso_convergence"):
         assert {stem + ".png", stem + ".svg"} <= names
-    assert len([n for n in names if n.endswith(".png")]) == 14
+    # the paper's 14 figures and one per extra section (families, compensators)
+    assert {"families_error.png", "compensators_msma.svg"} <= names
+    assert len([n for n in names if n.endswith(".png")]) == 14 + 2
     res = json.loads((out / "results.json").read_text())
     for name in SCENARIOS:
         s = res["scenarios"][name]
@@ -136,7 +138,7 @@ def test_user_files_are_never_removed_or_overwritten(tmp_path):
     assert not (out / "fig99_retired.png").exists()
     # a file named like an output that the marker does not list is refused even with --force
     (out / MARKER).unlink()
-    with pytest.raises(ValidationError, match=r"res/fig03_stop_operator.png was not written by hystcomp"):
+    with pytest.raises(ValidationError, match=r"res/compensators_msma.png was not written by hystcomp"):
         prepare_outputs(out, force=True)
     # an unreadable marker lists nothing: every file counts as the user's
     (out / MARKER).write_bytes(b"\xff\x00")

@@ -134,7 +134,8 @@ def test_compensators_table_on_equal_terms(res, study):
         assert all(np.isfinite(row[c]) for c in COLUMNS)
         assert row["hybrid"] == pytest.approx(max(row["hybrid_onset"], row["hybrid_elsewhere"]),
                                               rel=1e-12)
-    assert 0.0 < comp["inversion_free_gain"] <= comp["gain_limit"]
+    # gain_swarm = false (default): the gain sits at its step-size limit
+    assert comp["gain_swarm"] is False and comp["inversion_free_gain"] == comp["gain_limit"]
     # the verdict is the difference of the table's cells
     f, i = comp["rows"]["inversion_free"], comp["rows"]["inverse"]
     assert comp["verdict"]["hybrid"] == f["hybrid"] - i["hybrid"]
@@ -178,13 +179,14 @@ def test_non_default_section_config_is_honoured(study):
     assert fam.gains == [0.2, 150.0]
     assert fam.results()["inverse_loop_gains"] == {"kp": 0.2, "ki_per_s": 150.0}
     assert 6000 <= fam.data.u.size < 6000 * 1.1  # decimated to about `samples`
-    comp = _rerun(study, compensators, compensators__substeps=2,
+    comp = _rerun(study, compensators, compensators__substeps=2, compensators__gain_swarm=True,
                   compensators__paper_inverse="shared_record",
                   compensators__quick__n_particles=2, compensators__quick__max_iter=2)
     base = study.sections["compensators"].result
     # the step-size limit K Ts s_max / n <= 1 is proportional to the sub-steps n
     assert comp.result["gain_limit"] == pytest.approx(base["gain_limit"] / 2, rel=1e-12)
-    assert comp.result["budget"] == [2, 2]
+    assert comp.result["budget"] == [2, 2] and comp.result["gain_swarm"] is True
+    assert 0.0 < comp.result["inversion_free_gain"] <= comp.result["gain_limit"]
     # the paper's inverse refitted on the shared record (200 operators in quick mode)
     ref = study.reference.values
     fit = identify_inverse(study.sections["families"].data, n_operators=200,

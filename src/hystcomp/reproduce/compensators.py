@@ -30,6 +30,7 @@ _KEYS = {"n_particles": Rule(int, low=2, high=1000), "max_iter": Rule(int, low=1
 RULES: dict[str, Rule] = {
     **{f"{NAME}.{k}": r for k, r in _KEYS.items()},
     f"{NAME}.substeps": Rule(int, low=1, high=64),
+    f"{NAME}.gain_swarm": Rule(bool),
     f"{NAME}.paper_inverse": Rule(str, choices=("reproduction", "shared_record")),
     **{f"{NAME}.quick.{k}": r for k, r in _KEYS.items()},
 }
@@ -62,7 +63,8 @@ class CompensatorsSection:
 
     def results(self) -> dict[str, Any]:
         """The section's entry in ``results.json`` (error rates in %, measured output)."""
-        keep = {k: v for k, v in self.result.items() if k not in ("signals", "t", "reference")}
+        keep = {k: v for k, v in self.result.items()
+                if k not in ("signals", "t", "reference", "seconds")}  # seconds: the report's
         return {**keep, "paper_inverse": self.paper_inverse, "verdict": self.verdict()}
 
     def verdict(self) -> dict[str, float]:
@@ -97,9 +99,9 @@ class CompensatorsSection:
             f"best model (`{r['model']}`) and the inversion-free internal model; the paper's "
             f"inverse: {self._paper_text()}. Each method's (kp, ki) by one classical PSO of "
             f"{r['budget'][0]} particles x {r['budget'][1]} iterations on its undisturbed "
-            "hybrid; the inversion-free gain by one more such swarm on its open loop, bounded "
-            f"by its step-size limit: K = {r['inversion_free_gain']:.4g} (limit "
-            f"{r['gain_limit']:.4g}, {r['substeps']} sub-steps).",
+            f"hybrid; the inversion-free gain {self._gain_text()}: K = "
+            f"{r['inversion_free_gain']:.4g} (limit {r['gain_limit']:.4g}, {r['substeps']} "
+            "sub-steps).",
             f"- **Verdict.** Inversion-free + PI {word} against the best inverse-based hybrid "
             f"by {abs(v['hybrid']):.3f} points ({f['hybrid']:.3f} against {i['hybrid']:.3f} %); "
             f"the difference is largest {where}: onset window {f['hybrid_onset']:.3f} against "
@@ -118,6 +120,12 @@ class CompensatorsSection:
                     "reference across the dead zone that the inverse jumps.")
         return (f"Away from the onset the reference moves fastest, and {lag}: the lag is "
                 "largest mid-stroke.")
+
+    def _gain_text(self) -> str:
+        if self.result["gain_swarm"]:
+            return ("by one more such swarm on its open loop, bounded by its step-size limit")
+        return ("at its step-size limit K Ts s_max / n = 1 (`gain_swarm = false`: its lag "
+                "falls as 1/K, and a swarm on its open loop lands at the limit on this plant)")
 
     def _paper_text(self) -> str:
         if self.paper_inverse == "reproduction":
@@ -149,7 +157,7 @@ def run(study) -> CompensatorsSection:
         paper = identify_inverse(fam.data, n_operators=ic["n_operators"], method=ic["method"],
                                  solver=ic["solver"], monotone=ic["monotone"]).model
     budget = Settings(n_particles=s["n_particles"], max_iter=s["max_iter"],
-                      seed=seeds[NAME], substeps=s["substeps"])
+                      seed=seeds[NAME], substeps=s["substeps"], gain_swarm=s["gain_swarm"])
     result = compare(case, budget, Identified(fam.data, paper, fam.selection))
     result["budget"] = [s["n_particles"], s["max_iter"]]
     result["seconds"] = time.perf_counter() - t0

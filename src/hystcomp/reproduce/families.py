@@ -139,11 +139,13 @@ class FamiliesSection:
 
     def results(self) -> dict[str, Any]:
         """The section's entry in ``results.json``."""
-        return {"best": self.selection.best, "selection": self.selection.table,
+        # the fit times are in the report's timings: results.json depends on the seeds only
+        table = [{k: v for k, v in row.items() if k != "fit_seconds"}
+                 for row in self.selection.table]
+        return {"best": self.selection.best, "selection": table,
                 "identification_samples": int(self.data.u.size),
                 "inverse_loop_gains": {"kp": self.gains[0], "ki_per_s": self.gains[1]},
-                "paper_error_rate_percent": PAPER, "scenarios": self.rows,
-                "seconds": self.seconds}
+                "paper_error_rate_percent": PAPER, "scenarios": self.rows}
 
     def report(self) -> list[str]:
         """The section of ``report.md``."""

@@ -18,7 +18,8 @@ reference: the same fraction of the reference range elsewhere). Tuning budget, t
 every method: one classical PSO (:func:`~hystcomp.tuning.pso`, ``Settings.n_particles`` x
 ``Settings.max_iter``) of ``(kp, ki)`` on the undisturbed hybrid; the inversion-free gain ``K``
 gets one more such swarm on its open loop, bounded by its step-size limit (the inverse-based
-methods have nothing to tune there). The figure of merit is the paper's error rate
+methods have nothing to tune there), or with ``Settings.gain_swarm = False`` sits at that
+limit. The figure of merit is the paper's error rate
 (:func:`hystcomp.metrics.error_rate_percent`, 100 max|e| over the reference range) against the
 measured output. The onset columns split the undisturbed hybrid's error rate into the window
 where the reference is in the lowest 10 % of its range (the MSMA's onset, where the slope
@@ -133,6 +134,9 @@ class Settings:
         Budget and seed of every swarm.
     substeps : int
         Sub-steps of the inversion-free feedforward.
+    gain_swarm : bool
+        Tune the inversion-free gain by a swarm on its open loop; ``False`` puts it at its
+        step-size limit (its lag falls as 1/K, and the swarm lands at the limit on the MSMA).
     """
 
     n_operators: int = 2000
@@ -144,6 +148,7 @@ class Settings:
     max_iter: int = 10
     seed: int = 7
     substeps: int = 4
+    gain_swarm: bool = True
 
     @classmethod
     def reduced(cls) -> "Settings":
@@ -228,12 +233,14 @@ def _feedforwards(case: Case, paper, model, settings: Settings) -> dict:
     lo, hi = case.make().input_range
     ifree = InversionFreeFeedforward(model, 1.0, sample_time=case.sample_time,
                                      input_range=(lo, hi), substeps=settings.substeps)
-    f = closed_loop_objective(case.make(), ifree, case.reference, start=case.start)
-    tuned = _pso(f, [(0.0, ifree.gain_limit)], settings)
+    gain = ifree.gain_limit
+    if settings.gain_swarm:
+        f = closed_loop_objective(case.make(), ifree, case.reference, start=case.start)
+        gain = float(_pso(f, [(0.0, ifree.gain_limit)], settings).x[0])
     inverse = InverseFeedforward(model.inverse(), initial_state=model.inverse_state())
     return {"paper": Replay(InverseFeedforward(paper), case.reference),
             "inverse": Replay(inverse, case.reference),
-            "inversion_free": ifree.with_gain(float(tuned.x[0]))}
+            "inversion_free": ifree.with_gain(gain)}
 
 
 def _hybrid(ff, gains, case: Case, lo: float, hi: float) -> HybridController:
@@ -308,6 +315,7 @@ def compare(case: Case, settings: Settings | None = None,
     return {"plant": case.name, "model": ident.selection.best, "rows": rows,
             "inversion_free_gain": ifree.gain, "gain_limit": ifree.gain_limit,
             "model_max_slope": ifree.slope, "substeps": settings.substeps,
+            "gain_swarm": settings.gain_swarm,
             "seconds": time.perf_counter() - t0,
             "signals": signals, "t": np.arange(r.size) * case.sample_time, "reference": r}
 
