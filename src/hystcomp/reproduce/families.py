@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..control import InverseFeedforward, InverseLoopController
+from ..control.linearized import reachable_range
 from ..datasets import Dataset
 from ..identification.selection import CANDIDATES, ModelSelection
 from ..metrics import tracking_metrics
@@ -109,11 +110,14 @@ def study_settings(cfg: dict[str, Any]) -> Settings:
 
 
 def inverse_loop(inverse: InverseFeedforward, gains, sample_time: float,
-                 input_range: tuple[float, float]) -> InverseLoopController:
-    """The best hybrid structure u = sat(H⁻¹[r + kp e + ki Ts Σe]) (output-unit gains
-    ``(kp, ki)``), saturated and with its anti-windup at ``input_range``."""
+                 input_range: tuple[float, float],
+                 target_range: tuple[float, float] | None) -> InverseLoopController:
+    """The best hybrid structure u = sat(H⁻¹[sat(r + kp e + ki Ts Σe)]) (output-unit gains
+    ``(kp, ki)``), saturated and with its anti-windup at ``input_range`` and, for the target,
+    at ``target_range`` (the outputs the model reaches; None: unbounded)."""
     return InverseLoopController(inverse, gains[0], gains[1], 0.0, sample_time=sample_time,
-                                 u_min=input_range[0], u_max=input_range[1])
+                                 u_min=input_range[0], u_max=input_range[1],
+                                 target_range=target_range)
 
 
 def _metrics(res: SimulationResult, noise: np.ndarray) -> dict[str, dict[str, float]]:
@@ -228,14 +232,16 @@ def run(study) -> FamiliesSection:
     identity = InverseFeedforward.from_model(PIModel(0.5, [0.0], [0.5]))  # y = x
     gains = [float(g) for g in s["gains"]]
     best_ff = InverseFeedforward.from_model(best)
+    # the outputs the model reaches at the ends of its input range (KP, Preisach, GPI)
+    best_reach = reachable_range(best) if getattr(best, "input_range", None) else None
     sims: dict[tuple[str, str], SimulationResult] = {}
     rows: dict[str, dict[str, Any]] = {}
     for name, paper_scenario, disturbed in ROWS:
         d = study.interference if disturbed else None
         # the open loop is the same loop with zero gains (u = H^-1[r]): one compiled loop each
         g = (0.0, 0.0) if name == "open_loop" else gains
-        best_ctl = inverse_loop(best_ff, g, ts, u_range)
-        oracle_ctl = inverse_loop(identity, g, ts, oracle_range)
+        best_ctl = inverse_loop(best_ff, g, ts, u_range, best_reach)
+        oracle_ctl = inverse_loop(identity, g, ts, oracle_range, oracle_range)
         sims[(name, "paper_method")] = study.simulations[paper_scenario]
         sims[(name, "best")] = simulate(plant(), best_ctl, ref, d, start=start)
         sims[(name, "oracle")] = simulate(OraclePlant(plant()), oracle_ctl, ref, d, start=start)
