@@ -28,6 +28,21 @@ from hystcomp.reproduce.outputs import MARKER, output_names
     ("[drift]\nwindow_periods = 20\n", r"drift.window_periods must be < the drift run's 20"),
     ("quick = true\n[drift]\nwindow_periods = 8\n", r"drift.window_periods must be < .* 8"),
     ("[drift]\nstep_size = 2.0\n", r"config key drift.step_size must be"),
+    # the extra sections' tables (hystcomp.reproduce.families / .compensators)
+    ("[families]\nfoo = 1\n", r"unknown config key families.foo"),
+    ("[families.quick]\nkp_levels = 3\n", r"unknown config key families.quick.kp_levels"),
+    ("[compensators.quick]\nsubsteps = 2\n", r"unknown config key compensators.quick.substeps"),
+    ("[families]\ncandidates = 'kp spline'\n", r"config key families.candidates must be a "
+     r"space-separated list of distinct families out of pi, mpi, gpi, kp, preisach; got "
+     r"'kp spline'"),
+    ("[families.quick]\ncandidates = 'kp kp'\n", r"families.quick.candidates must be"),
+    ("[families]\ncandidates = ' '\n", r"families.candidates must be"),
+    ("[families]\nsamples = 999\n", r"families.samples must be an integer >= 1000 <= 1e\+06"),
+    ("[families]\ngains = [0.0, 1.0, 2.0]\n", r"families.gains must be a list of 2 numbers"),
+    ("[compensators]\npaper_inverse = 'mine'\n",
+     r"compensators.paper_inverse must be a string one of 'reproduction', 'shared_record'"),
+    ("[compensators]\nsubsteps = 0\n", r"compensators.substeps must be an integer >= 1"),
+    ("[compensators.quick]\nmax_iter = 0\n", r"compensators.quick.max_iter must be"),
 ])
 def test_bad_config_is_refused_naming_the_key(tmp_path, text, message):
     path = tmp_path / "c.toml"
@@ -36,19 +51,22 @@ def test_bad_config_is_refused_naming_the_key(tmp_path, text, message):
         load_config(path)
 
 
-def test_cli_refuses_bad_config_before_any_work(tmp_path, capsys):
+@pytest.mark.parametrize("text, key", [("[reference]\nsamples = 3\n", "reference.samples"),
+                                       ("[families]\ncandidates = 'kp nope'\n",
+                                        "families.candidates")])
+def test_cli_refuses_bad_config_before_any_work(tmp_path, capsys, text, key):
     path = tmp_path / "c.toml"
-    path.write_text("[reference]\nsamples = 3\n")
+    path.write_text(text)
     out = tmp_path / "results"
     assert main(["reproduce", "--config", str(path), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
-    assert "reference.samples" in err and "\n" not in err
+    assert key in err and "\n" not in err
     assert not out.exists()
 
 
 @pytest.fixture(scope="module")
-def quick_study():
-    return run_study(load_config(quick=True))
+def quick_study(quick_reproduction):
+    return quick_reproduction
 
 
 def test_quick_study_is_deterministic_and_feedback_helps(quick_study):
@@ -72,7 +90,9 @@ def test_cli_writes_every_output(tmp_path, capsys):
                  "fig18_hybrid_disturbed_error", "pso_convergence", "drift_weights",
                  "drift_error"):
         assert {stem + ".png", stem + ".svg"} <= names
-    assert len([n for n in names if n.endswith(".png")]) == 16
+    # the paper's 14 figures, one per extra section (families, compensators), two of drift
+    assert {"families_error.png", "compensators_msma.svg"} <= names
+    assert len([n for n in names if n.endswith(".png")]) == 14 + 2 + 2
     res = json.loads((out / "results.json").read_text())
     for name in SCENARIOS:
         s = res["scenarios"][name]
