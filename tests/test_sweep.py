@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import tomllib
 from pathlib import Path
 
@@ -11,7 +12,8 @@ import pytest
 
 from hystcomp.cli import main
 from hystcomp.errors import ConfigError, DataFileError, ValidationError
-from hystcomp.studies import ROW_KEYS, Study, load_study, sweep
+from hystcomp.simulate import THREADS_ENV, get_num_threads, set_num_threads
+from hystcomp.studies import ROW_KEYS, Study, load_study, run_task, sweep
 
 from ._cli import error_line
 
@@ -84,6 +86,35 @@ def test_serial_equals_two_worker_cluster(serial_run, cluster, tmp_path):
                 progress=False)
     assert res.rows == serial_run.rows
     assert (res.files["csv"].read_bytes() == serial_run.files["csv"].read_bytes())
+
+
+def _run_on_every_worker(client, spec) -> None:
+    for address in client.scheduler_info()["workers"]:
+        client.submit(run_task, spec, workers=[address], pure=False).result()
+
+
+def test_cluster_tasks_run_one_thread_serial_tasks_one_per_core(cluster, monkeypatch):
+    spec = dict(Study.from_dict(TINY).tasks()[0], iterations=0)
+    with distributed.Client(cluster) as client:
+        _run_on_every_worker(client, spec)
+        assert set(client.run(get_num_threads).values()) == {1}
+        # HYSTCOMP_NUM_THREADS in a worker's environment is kept (exec: the workers' own
+        # os.environ, not a pickled copy)
+        client.run(exec, f"import os; os.environ[{THREADS_ENV!r}] = '2'", {})
+        client.run(set_num_threads, None)
+        try:
+            _run_on_every_worker(client, spec)
+            assert set(client.run(get_num_threads).values()) == {2}
+        finally:
+            client.run(exec, f"import os; del os.environ[{THREADS_ENV!r}]", {})
+            client.run(set_num_threads, 1)
+    monkeypatch.delenv(THREADS_ENV, raising=False)
+    previous = set_num_threads(None)
+    try:
+        run_task(spec)  # outside dask: the setting is left alone
+        assert get_num_threads() == (os.cpu_count() or 1)
+    finally:
+        set_num_threads(previous)
 
 
 def test_interrupted_sweep_resumes_to_the_same_table(serial_run, tmp_path):

@@ -54,7 +54,7 @@ from .errors import ShapeError, ValidationError
 from .metrics import tracking_metrics
 
 __all__ = ["SimulationResult", "BatchSimulationResult", "simulate", "simulate_batch",
-           "prepared_batch"]
+           "prepared_batch", "get_num_threads", "set_num_threads", "THREADS_ENV"]
 
 _ENGINES = ("auto", "compiled", "python")
 _METRIC_NAMES = ("error_rate_percent", "mse", "rmse", "mae", "max_abs_error", "nrmse_percent")
@@ -370,8 +370,10 @@ def simulate_batch(plant, controller, reference, params, disturbance=None, *,
     by all rows (common random numbers): drawn once for a compiled run; for a Python run the
     plant's generator ``plant.rng`` (when it has one) is rewound before every row. Rows share no
     writable state, so a diverging one (flagged, ``mse = inf``) cannot affect the others.
-    Compiled runs split the rows into ``min(m, os.cpu_count())`` contiguous chunks, each one
-    compiled call in its own thread (the kernels release the GIL).
+    Compiled runs split the rows into ``min(m, get_num_threads())`` contiguous chunks (by
+    default one per core; :func:`set_num_threads`, environment variable
+    ``HYSTCOMP_NUM_THREADS``), each one compiled call in its own thread (the kernels release
+    the GIL).
 
     Parameters
     ----------
@@ -503,22 +505,69 @@ def _batch_python(plant, controller, lp: _Loop, theta: np.ndarray, keep: bool, d
     return mse, n_done, u, y
 
 
-_POOL: list[ThreadPoolExecutor] = []
+#: Environment variable: the number of threads :func:`simulate_batch` splits its rows over.
+THREADS_ENV = "HYSTCOMP_NUM_THREADS"
+
+_POOL: dict[int, ThreadPoolExecutor] = {}
+_THREADS: list[int] = []
+
+
+def get_num_threads() -> int:
+    """The number of threads a compiled :func:`simulate_batch` splits its rows over.
+
+    :func:`set_num_threads` if called, else the environment variable ``HYSTCOMP_NUM_THREADS``
+    (a positive integer, read on every call), else ``os.cpu_count()``. The rows are
+    independent, so the results do not depend on it (bitwise).
+    """
+    if _THREADS:
+        return _THREADS[0]
+    text = os.environ.get(THREADS_ENV)
+    if text is None:
+        return os.cpu_count() or 1
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise ValidationError(f"environment variable {THREADS_ENV} of simulate_batch must be "
+                              f"a positive integer; got {text!r}")
+    return value
+
+
+def set_num_threads(threads: int | None) -> int | None:
+    """Set the number of threads of :func:`simulate_batch` in this process; returns the previous
+    setting (``None``: none was set).
+
+    ``None`` goes back to ``HYSTCOMP_NUM_THREADS`` / ``os.cpu_count()``
+    (:func:`get_num_threads`). With one thread every batch runs in the calling thread. A dask
+    worker running :func:`hystcomp.sweep` tasks uses one thread (:mod:`hystcomp.studies.task`):
+    the workers are the parallelism there, and threads of their own would oversubscribe the
+    cores.
+    """
+    previous = _THREADS[0] if _THREADS else None
+    value = None if threads is None else as_int(threads, "threads", "set_num_threads", low=1)
+    _THREADS.clear()
+    if value is not None:
+        _THREADS.append(value)
+    return previous
 
 
 def _in_threads(m: int, run_chunk) -> None:
-    """``run_chunk(a, b)`` over contiguous chunks of ``range(m)``, one chunk per core.
+    """``run_chunk(a, b)`` over contiguous chunks of ``range(m)``, one chunk per thread
+    (:func:`get_num_threads`).
 
-    The worker threads are started once per process (a module-level pool) and reused: starting
-    threads on every call costs more than a short batch.
+    The worker threads are started once per process and thread count (a module-level pool)
+    and reused: starting threads on every call costs more than a short batch.
     """
-    n_chunks = max(1, min(m, os.cpu_count() or 1))
-    edges = np.linspace(0, m, n_chunks + 1).round().astype(int)
+    threads = get_num_threads()
+    n_chunks = max(1, min(m, threads))
     if n_chunks == 1:
         run_chunk(0, m)
         return
-    if not _POOL:
-        _POOL.append(ThreadPoolExecutor(os.cpu_count() or 1, thread_name_prefix="hystcomp"))
-    futures = [_POOL[0].submit(run_chunk, int(a), int(b)) for a, b in zip(edges, edges[1:])]
+    edges = np.linspace(0, m, n_chunks + 1).round().astype(int)
+    pool = _POOL.get(threads)
+    if pool is None:
+        pool = _POOL[threads] = ThreadPoolExecutor(threads, thread_name_prefix="hystcomp")
+    futures = [pool.submit(run_chunk, int(a), int(b)) for a, b in zip(edges, edges[1:])]
     for f in futures:
         f.result()

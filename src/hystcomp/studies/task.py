@@ -15,7 +15,11 @@ run (:func:`hystcomp.simulate`) of the final gains on a fresh plant with sensor-
 A task is a pure function of its specification. It runs with the BLAS thread pools limited to
 one thread (threadpoolctl): dask's worker processes start with one BLAS thread, and a
 least-squares solve on two threads rounds differently, so this keeps a serial run and every
-worker bitwise equal. A worker process keeps the last few
+worker bitwise equal. The swarm evaluations (:func:`hystcomp.simulate_batch`) split their
+particles over :func:`hystcomp.simulate.get_num_threads` threads: all cores in a serial run,
+one thread in a dask worker (the workers are the parallelism there; a thread pool per worker
+would put two threads on every core), unless ``HYSTCOMP_NUM_THREADS`` is set in the worker's
+environment. Thread counts do not change a result. A worker process keeps the last few
 problems it built (identification is the costly part) and reuses them, which cannot change a
 result because the objective rewinds its noise generator before every evaluation.
 """
@@ -23,9 +27,12 @@ result because the objective rewinds its noise generator before every evaluation
 from __future__ import annotations
 
 import functools
+import os
+import sys
 from typing import Any
 
 from ..plants import MSMAActuator
+from ..simulate import THREADS_ENV, set_num_threads
 
 __all__ = ["run_task", "ROW_KEYS"]
 
@@ -89,8 +96,23 @@ def run_task(spec: dict[str, Any]) -> dict[str, Any]:
     """
     from threadpoolctl import threadpool_limits
 
+    if _in_dask_worker() and THREADS_ENV not in os.environ:
+        set_num_threads(1)
     with threadpool_limits(limits=1):
         return _run(spec)
+
+
+def _in_dask_worker() -> bool:
+    """Whether this runs as a task of a dask.distributed worker."""
+    if "distributed" not in sys.modules:
+        return False
+    from distributed import get_worker
+
+    try:
+        get_worker()
+    except ValueError:
+        return False
+    return True
 
 
 def _run(spec: dict[str, Any]) -> dict[str, Any]:
