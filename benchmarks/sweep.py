@@ -18,8 +18,10 @@ It runs, in this order, into fresh output folders:
    task (identification, the swarm's own code, the validation run) runs in one thread;
 2. the same serial run with one thread (:func:`hystcomp.simulate.set_num_threads`), i.e. one
    core;
-3. on a 2-worker LocalCluster (one thread per worker; a task on a worker runs its swarm
-   evaluations in that one thread), timed from the moment the cluster is up.
+3. on a 2-worker LocalCluster as ``sweep`` starts it
+   (:func:`hystcomp.studies.runner.local_cluster`: one thread per worker, the workers'
+   profiler off; a task on a worker runs its swarm evaluations in that one thread), timed
+   from the moment the cluster is up.
 
 Before the timed part this process and every worker run a two-task sweep of another seed
 with zero iterations (imports, numba compilation, the table and plot code; for
@@ -46,6 +48,7 @@ from _common import machine
 from hystcomp.simulate import get_num_threads, set_num_threads
 from hystcomp.studies import Study, run_task, sweep
 from hystcomp.studies import task as task_module
+from hystcomp.studies.runner import local_cluster
 
 
 def _study(kind: str, tasks: int, samples: int, iterations: int, operators: int,
@@ -78,7 +81,7 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=10)
     parser.add_argument("--operators", type=int, default=500)
     args = parser.parse_args()
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     print(f"machine: {machine()}")
     study = _study(args.study, args.tasks, args.samples, args.iterations, args.operators, 5)
@@ -101,8 +104,7 @@ def main() -> None:
         finally:
             set_num_threads(previous)
         t0 = time.perf_counter()
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                          dashboard_address=":0") as cluster:
+        with local_cluster(2) as cluster:
             startup = time.perf_counter() - t0
             with Client(cluster) as client:
                 for spec in warm.tasks():

@@ -31,7 +31,7 @@ from ..errors import ConfigError, DataFileError, HystcompError, ValidationError
 from .study import GRID_KEYS, Study, load_study
 from .task import ROW_KEYS, run_task
 
-__all__ = ["sweep", "SweepResult"]
+__all__ = ["sweep", "SweepResult", "local_cluster"]
 
 _OWNER = "sweep"
 
@@ -109,14 +109,28 @@ def _require(module: str, purpose: str) -> None:
         raise HystcompError(f"{purpose} needs {module}: pip install \"hystcomp[sweep]\"")
 
 
+def local_cluster(workers: int):
+    """The ``LocalCluster`` a sweep starts: ``workers`` processes of one thread each.
+
+    The dashboard listens on a free port, the logs show errors only, and the workers'
+    statistical profiler is off: it samples the running task's stack every 10 ms, which took
+    5-20 % of a worker's CPU time on the sweep tasks.
+    """
+    import dask
+    from dask.distributed import LocalCluster
+
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            dashboard_address=":0", silence_logs=logging.ERROR)
+
+
 def _connect(scheduler: str | None, workers: int, timeout: float):
     """``(client, cluster)``: a new LocalCluster, or a client of the scheduler at an address."""
     _require("distributed", "a sweep on dask (without --serial / workers=0)")
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR)
+        cluster = local_cluster(workers)
         return Client(cluster), cluster
     if not isinstance(scheduler, str) or not scheduler:
         raise ValidationError(f"scheduler of {_OWNER} must be an address string such as "
@@ -205,10 +219,13 @@ def sweep(study: Study | str | Path, out: str | Path, *, scheduler: str | None =
         Output folder (module docstring); created if missing, resumed if it holds this study.
     scheduler : str, optional
         Address of a running dask scheduler (``"tcp://host:8786"``); its workers need
-        hystcomp installed. Default: a new ``LocalCluster`` of ``workers`` processes.
+        hystcomp installed. Default: a new ``LocalCluster`` of ``workers`` processes
+        (:func:`local_cluster`).
     workers : int, default 2
         Worker processes of the LocalCluster (one thread each); 0 runs the tasks in this
-        process, one after another, without dask.
+        process, one after another, without dask. A task's swarm evaluations use
+        :func:`hystcomp.simulate.get_num_threads` threads (all cores) in this process and
+        one thread on a dask worker (:mod:`hystcomp.studies.task`).
     progress : bool, default True
         A tqdm progress bar over the tasks.
     timeout : float, default 10
