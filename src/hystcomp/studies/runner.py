@@ -113,8 +113,8 @@ def local_cluster(workers: int):
     """The ``LocalCluster`` a sweep starts: ``workers`` processes of one thread each.
 
     The dashboard listens on a free port, the logs show errors only, and the workers'
-    statistical profiler is off: it samples the running task's stack every 10 ms, which took
-    5-20 % of a worker's CPU time on the sweep tasks.
+    statistical profiler is off: it samples the running task's stack every 10 ms, which cost
+    about 4 % of a worker's CPU time on sweep tasks (in the worker's event-loop thread).
     """
     import dask
     from dask.distributed import LocalCluster
