@@ -14,6 +14,7 @@ from hystcomp.cli import main
 from hystcomp.errors import ConfigError, DataFileError, ValidationError
 from hystcomp.simulate import THREADS_ENV, get_num_threads, set_num_threads
 from hystcomp.studies import ROW_KEYS, Study, load_study, run_task, sweep
+from hystcomp.studies.runner import local_cluster
 
 from ._cli import error_line
 
@@ -115,6 +116,17 @@ def test_cluster_tasks_run_one_thread_serial_tasks_one_per_core(cluster, monkeyp
         assert get_num_threads() == (os.cpu_count() or 1)
     finally:
         set_num_threads(previous)
+
+
+def test_local_cluster_workers_run_without_the_profiler():
+    import dask
+
+    with local_cluster(1) as c, distributed.Client(c) as client:
+        assert list(client.run(dask.config.get, "distributed.worker.profile.enabled").values()
+                    ) == [False]
+        assert [w["nthreads"] for w in client.scheduler_info()["workers"].values()] == [1]
+    with pytest.raises(ValidationError, match="workers of local_cluster must be >= 1"):
+        local_cluster(0)
 
 
 def test_interrupted_sweep_resumes_to_the_same_table(serial_run, tmp_path):

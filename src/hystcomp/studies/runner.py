@@ -109,18 +109,29 @@ def _require(module: str, purpose: str) -> None:
         raise HystcompError(f"{purpose} needs {module}: pip install \"hystcomp[sweep]\"")
 
 
-def local_cluster(workers: int):
+def local_cluster(workers: int) -> Any:
     """The ``LocalCluster`` a sweep starts: ``workers`` processes of one thread each.
 
     The dashboard listens on a free port, the logs show errors only, and the workers'
     statistical profiler is off: it samples the running task's stack every 10 ms, which cost
     about 4 % of a worker's CPU time on sweep tasks (in the worker's event-loop thread).
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes (>= 1).
+
+    Returns
+    -------
+    distributed.LocalCluster
+        Running; close it (or use it as a context manager).
     """
+    n = as_int(workers, "workers", "local_cluster", low=1)
     import dask
     from dask.distributed import LocalCluster
 
     with dask.config.set({"distributed.worker.profile.enabled": False}):
-        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                             dashboard_address=":0", silence_logs=logging.ERROR)
 
 
