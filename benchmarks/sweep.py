@@ -31,7 +31,7 @@ tables must be identical (checked). The speed-ups are time ratios from the same 
 is CPU time (this process, or the workers) over wall time. On a machine shared with other
 work the figures are noisy and the speed-up falls; the script prints the load average.
 
-Run: ``PYTHONPATH=src python benchmarks/sweep.py [--study monte-carlo] [--tasks 8]
+Run: ``PYTHONPATH=src python benchmarks/sweep.py [--study monte-carlo] [--tasks 12]
 [--samples 5000] [--iterations 10] [--operators 500]``.
 """
 
@@ -76,7 +76,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--study", choices=("monte-carlo", "shared-plant"),
                         default="monte-carlo")
-    parser.add_argument("--tasks", type=int, default=8)
+    parser.add_argument("--tasks", type=int, default=12)
     parser.add_argument("--samples", type=int, default=5000)
     parser.add_argument("--iterations", type=int, default=10)
     parser.add_argument("--operators", type=int, default=500)
