@@ -107,8 +107,9 @@ def main() -> None:
         with local_cluster(2) as cluster:
             startup = time.perf_counter() - t0
             with Client(cluster) as client:
-                for spec in warm.tasks():
-                    client.run(run_task, spec)
+                for address in client.scheduler_info()["workers"]:  # as tasks, like the sweep
+                    client.gather([client.submit(run_task, spec, workers=[address], pure=False)
+                                   for spec in warm.tasks()])
                 c0 = sum(client.run(_process_time).values())
                 parallel, _, rows_dask = _timed(study, tmp / "dask",
                                                 scheduler=cluster.scheduler_address)
