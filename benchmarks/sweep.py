@@ -29,7 +29,10 @@ with zero iterations (imports, numba compilation, the table and plot code; for
 is emptied before each timed run of ``monte-carlo``, so both sides identify every plant. The
 tables must be identical (checked). The speed-ups are time ratios from the same run; "cores"
 is CPU time (this process, or the workers) over wall time. On a machine shared with other
-work the figures are noisy and the speed-up falls; the script prints the load average.
+work the figures are noisy and the speed-up falls; the script prints the load average. With
+Linux's autogroup scheduling (``/proc/sys/kernel/sched_autogroup_enabled``) a busy process in
+another session caps this one at its share of the cores whatever its thread count: all three
+runs then show about the same "cores" and the speed-ups drop to about 1.
 
 Run: ``PYTHONPATH=src python benchmarks/sweep.py [--study monte-carlo] [--tasks 12]
 [--samples 5000] [--iterations 10] [--operators 500]``.
