@@ -12,11 +12,11 @@ the output-error adaptive inverse (:class:`OutputErrorInverseFeedforward`, the d
 and the direct-inverse RWLS (:class:`AdaptiveInverseFeedforward`), and the ratios adaptive /
 fixed (targets: <= 0.5 with drift, <= 1.1 without).
 
-The floor beside them, ``reidentified``: the fixed inverse of the same structure (30
+The floor beside them, ``reidentified``: the fixed inverse of the same structure (as many
 operators, the same loops and gains) identified afresh from the I/O of the actuator held at
 the temperature of the last sample (0.875; 1.0 for the no-drift runs), on the
 identification excitation followed by the fixed open loop's tracking command. An adaptation
-that only tracked the drift, perfectly, would reach this ratio; an adaptive ratio below it
+that only tracked the drift, perfectly, would reach about this ratio; an adaptive ratio below it
 comes from the adaptation acting as extra feedback on the output error.
 
 Run: ``PYTHONPATH=src python examples/adaptive_drift.py [OPERATORS [KP KI]]`` (the PID gains
