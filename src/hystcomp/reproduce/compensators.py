@@ -18,7 +18,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..experiments import identify_inverse
-from ..studies.compensators import COLUMNS, METHODS, Identified, Settings, compare, figure
+from ..studies.compensators import (COLUMNS, METHODS, Identified, Settings, compare,
+                                    explanation, figure)
 from . import families
 from .config import Rule
 
@@ -87,6 +88,7 @@ class CompensatorsSection:
                          f"ki {row['pi_gains'][1]:.4g} T/(mm s) |")
         v = self.verdict()
         f, i = r["rows"]["inversion_free"], r["rows"]["inverse"]
+        why = explanation(r)
         word = "loses" if v["hybrid"] > 0 else "wins"
         where = ("in the onset window" if v["hybrid_onset"] >= v["hybrid_elsewhere"]
                  else "away from the onset")
@@ -106,20 +108,13 @@ class CompensatorsSection:
             f"by {abs(v['hybrid']):.3f} points ({f['hybrid']:.3f} against {i['hybrid']:.3f} %); "
             f"the difference is largest {where}: onset window {f['hybrid_onset']:.3f} against "
             f"{i['hybrid_onset']:.3f} %, elsewhere {f['hybrid_elsewhere']:.3f} against "
-            f"{i['hybrid_elsewhere']:.3f} %. {self._why(where)} With the interference: "
-            f"{f['hybrid_disturbed']:.3f} against {i['hybrid_disturbed']:.3f} %.", ""]
+            f"{i['hybrid_elsewhere']:.3f} %. With the interference: "
+            f"{f['hybrid_disturbed']:.3f} against {i['hybrid_disturbed']:.3f} %.",
+            f"- **Why (measured).** The feedforward is an integral loop around the model, so "
+            f"its command lags the model's exact inverse by about (dr/dt) / (K s), s the "
+            f"model's slope, worst where s vanishes. {why[1]}",
+            f"- {why[2]}", ""]
         return lines
-
-    @staticmethod
-    def _why(where: str) -> str:
-        """The mechanism behind the window where the inversion-free hybrid differs most."""
-        lag = ("the internal-model integral loop lags the reference by about (dr/dt) / (K s) "
-               "(s the model's slope), which the exact inverse does not")
-        if where == "in the onset window":
-            return (f"At the onset the model's slope s vanishes, and {lag}: it trails the "
-                    "reference across the dead zone that the inverse jumps.")
-        return (f"Away from the onset the reference moves fastest, and {lag}: the lag is "
-                "largest mid-stroke.")
 
     def _gain_text(self) -> str:
         if self.result["gain_swarm"]:

@@ -61,7 +61,9 @@ from ..simulate import simulate
 from ..tuning import closed_loop_objective, pso
 
 __all__ = ["METHODS", "COLUMNS", "CASES", "Case", "Settings", "Identified", "Replay",
-           "shared_record", "select", "identify", "compare", "onset_split", "table", "figure"]
+           "shared_record", "select", "identify", "compare", "onset_split", "internal_model",
+           "lag_samples", "feedforward_lag", "substep_sweep", "explanation", "table",
+           "figure"]
 
 METHODS = ("paper", "inverse", "inversion_free")
 #: The table's error-rate columns (%).
@@ -137,6 +139,9 @@ class Settings:
     gain_swarm : bool
         Tune the inversion-free gain by a swarm on its open loop; ``False`` puts it at its
         step-size limit (its lag falls as 1/K, and the swarm lands at the limit on the MSMA).
+    sweep_substeps : tuple of int
+        Sub-step counts of :func:`substep_sweep` (each at its step-size limit, so ``K`` grows
+        with the count).
     """
 
     n_operators: int = 2000
@@ -149,6 +154,7 @@ class Settings:
     seed: int = 7
     substeps: int = 4
     gain_swarm: bool = True
+    sweep_substeps: tuple[int, ...] = (1, 4, 16)
 
     @classmethod
     def reduced(cls) -> "Settings":
@@ -266,6 +272,94 @@ def onset_split(e: np.ndarray, r: np.ndarray) -> tuple[float, float]:
     rate = 100.0 * np.abs(e) / np.ptp(r)
     return float(rate[low].max()), float(rate[~low].max())
 
+def internal_model(ifree: InversionFreeFeedforward, reference: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The inversion-free command ``u(k)`` and its internal model's output ``yhat(k) =
+    H[u](k)`` over ``reference``, read from the kernel's state ``[u, yhat, model state]``
+    after every sample (the loop of THEORY.md section 12)."""
+    k = ifree.kernel()
+    state = k.fresh_state()
+    u, yhat = np.empty(reference.size), np.empty(reference.size)
+    for i, rk in enumerate(reference):
+        u[i] = k.step(float(rk), np.nan, k.params, state)
+        yhat[i] = state[1]
+    return u, yhat
+
+
+def lag_samples(a: np.ndarray, b: np.ndarray, max_lag: int,
+                where: np.ndarray | None = None) -> int:
+    """The delay ``d`` in ``0..max_lag`` samples maximising the normalised cross-correlation
+    ``sum_k a'(k) b'(k - d) / (|a'| |b'|)`` over the samples ``k`` of the mask ``where``
+    (default all; ``'``: mean removed over those samples), i.e. how many samples ``a`` trails
+    ``b`` (a sample ``k < d`` has no partner and drops out)."""
+    idx = np.arange(a.size) if where is None else np.flatnonzero(where)
+    best, best_c = 0, -np.inf
+    for d in range(max_lag + 1):
+        k = idx[idx >= d]
+        x, y = a[k] - a[k].mean(), b[k - d] - b[k - d].mean()
+        norm = np.sqrt(np.dot(x, x) * np.dot(y, y))
+        c = np.dot(x, y) / norm if norm > 0 else -np.inf
+        if c > best_c:
+            best, best_c = d, c
+    return best
+
+
+def feedforward_lag(ifree: InversionFreeFeedforward, inverse_command: np.ndarray,
+                    reference: np.ndarray, start: int = 0) -> dict:
+    """How far the inversion-free command trails the exact inverse of the same model.
+
+    The integral loop ``u <- u + K Ts/n (r - H[u])`` follows ``H^-1[r]`` with the error
+    ``e = r - H[u] ~ (dr/dt) / (K s)`` (THEORY.md section 12): largest where the model's slope
+    ``s`` vanishes. Measured over ``reference[start:]``:
+
+    * ``lag_onset_samples``, ``lag_elsewhere_samples``: the delay of the inversion-free
+      command against the inverse's ``inverse_command`` by :func:`lag_samples` (up to 5 % of
+      the window) over the samples of the onset window (where the reference is in the lowest
+      10 % of its range, :func:`onset_split`) and over the others;
+    * ``model_onset``, ``model_elsewhere``: the internal model's tracking error ``r - H[u]``
+      as error rates (%) in the two windows: what the loop leaves behind before any plant
+      error;
+    * ``command_onset``, ``command_elsewhere``: ``max |u - H^-1[r]|`` in each window (input
+      units).
+    """
+    r = reference[start:]
+    u, yhat = internal_model(ifree, reference)
+    u, yhat, inv = u[start:], yhat[start:], inverse_command[start:]
+    low = r <= r.min() + 0.1 * np.ptp(r)
+    max_lag = max(1, r.size // 20)
+    model_onset, model_elsewhere = onset_split(r - yhat, r)
+    du = np.abs(u - inv)
+    return {"lag_onset_samples": lag_samples(u, inv, max_lag, where=low),
+            "lag_elsewhere_samples": lag_samples(u, inv, max_lag, where=~low),
+            "model_onset": model_onset, "model_elsewhere": model_elsewhere,
+            "command_onset": float(du[low].max()), "command_elsewhere": float(du[~low].max())}
+
+
+def substep_sweep(case: Case, ifree: InversionFreeFeedforward, inverse_command: np.ndarray,
+                  gains, counts: tuple[int, ...]) -> list[dict]:
+    """The inversion-free hybrid at its step-size limit for each sub-step count ``n`` of
+    ``counts``: ``K = n / (Ts s_max)`` grows with ``n``, so its lag ``~ 1/K`` falls as ``1/n``.
+
+    The PI gains stay ``gains`` (the inversion-free row's), so only the feedforward changes.
+    Per count: ``substeps``, ``gain``, the undisturbed hybrid's error rates ``hybrid``,
+    ``hybrid_onset``, ``hybrid_elsewhere`` (%), and :func:`feedforward_lag`'s measures.
+    """
+    lo, hi = case.make().input_range
+    rows = []
+    for n in counts:
+        probe = InversionFreeFeedforward(ifree.model, 0.0, sample_time=ifree.sample_time,
+                                         input_range=(ifree.u_min, ifree.u_max), substeps=n,
+                                         initial_input=ifree.initial_input, slope=ifree.slope)
+        ff = probe.with_gain(probe.gain_limit)
+        res = simulate(case.make(), _hybrid(ff, gains, case, lo, hi), case.reference,
+                       start=case.start)
+        onset, elsewhere = onset_split(res.e[case.start:], case.reference[case.start:])
+        rows.append({"substeps": int(n), "gain": ff.gain,
+                     "hybrid": error_rate_percent(res.e, case.reference, case.start),
+                     "hybrid_onset": onset, "hybrid_elsewhere": elsewhere,
+                     **feedforward_lag(ff, inverse_command, case.reference, case.start)})
+    return rows
+
 
 def compare(case: Case, settings: Settings | None = None,
             identified: Identified | None = None) -> dict:
@@ -285,7 +379,9 @@ def compare(case: Case, settings: Settings | None = None,
     dict
         ``plant``, ``model`` (the selected family), ``rows`` (method -> the :data:`COLUMNS`
         and ``pi_gains``), ``inversion_free_gain``, ``gain_limit``, ``model_max_slope``,
-        ``substeps``, ``seconds``, and for :func:`figure` ``signals`` ((method, structure) ->
+        ``substeps``, ``lag`` (:func:`feedforward_lag` of the inversion-free feedforward
+        against the best inverse's command), ``substep_sweep`` (:func:`substep_sweep` over
+        ``settings.sweep_substeps``), ``seconds``, and for :func:`figure` ``signals`` ((method, structure) ->
         undisturbed error), ``t`` and ``reference``.
     """
     import time
@@ -311,17 +407,62 @@ def compare(case: Case, settings: Settings | None = None,
         row["hybrid_onset"], row["hybrid_elsewhere"] = onset_split(
             signals[(name, "hybrid")][case.start:], r[case.start:])
         rows[name] = row
-    ifree = ffs["inversion_free"]
+    ifree, inverse_command = ffs["inversion_free"], ffs["inverse"].signal
     return {"plant": case.name, "model": ident.selection.best, "rows": rows,
             "inversion_free_gain": ifree.gain, "gain_limit": ifree.gain_limit,
             "model_max_slope": ifree.slope, "substeps": settings.substeps,
             "gain_swarm": settings.gain_swarm,
+            "lag": feedforward_lag(ifree, inverse_command, r, case.start),
+            "substep_sweep": substep_sweep(case, ifree, inverse_command,
+                                           rows["inversion_free"]["pi_gains"],
+                                           settings.sweep_substeps),
             "seconds": time.perf_counter() - t0,
             "signals": signals, "t": np.arange(r.size) * case.sample_time, "reference": r}
 
 
+def explanation(result: dict) -> list[str]:
+    """Sentences, from the measurements of :func:`compare`, on where and why the
+    inversion-free hybrid differs from the best inverse-based one."""
+    f, i = result["rows"]["inversion_free"], result["rows"]["inverse"]
+    lag, ts = result["lag"], result["t"][1] - result["t"][0]
+    gap = round(f["hybrid"] - i["hybrid"], 3) + 0.0  # as printed
+    d_on, d_else = f["hybrid_onset"] - i["hybrid_onset"], f["hybrid_elsewhere"] - i[
+        "hybrid_elsewhere"]
+    where = "the onset window" if d_on >= d_else else "away from the onset"
+    lines = [
+        f"Inversion-free hybrid {'loses' if gap > 0 else 'wins' if gap < 0 else 'ties'} by "
+        f"{abs(gap):.3f} points "
+        f"({f['hybrid']:.3f} against {i['hybrid']:.3f} %); the difference is {d_on:+.3f} "
+        f"points in the onset window and {d_else:+.3f} elsewhere, largest {where}.",
+        f"Lag: its command trails the exact inverse of the same model by "
+        f"{lag['lag_onset_samples']} samples ({1e3 * lag['lag_onset_samples'] * ts:.2f} ms) "
+        f"in the onset window and {lag['lag_elsewhere_samples']} elsewhere (cross-correlation); "
+        f"the "
+        f"internal model alone leaves r - H[u] of {lag['model_onset']:.3f} % at the onset and "
+        f"{lag['model_elsewhere']:.3f} % elsewhere (|u - H^-1[r]| up to "
+        f"{lag['command_onset']:.4g} and {lag['command_elsewhere']:.4g} input units)."]
+    sweep = result["substep_sweep"]
+    if sweep:
+        cells = "; ".join(
+            f"n = {row['substeps']} (K = {row['gain']:.4g}): onset lag {row['lag_onset_samples']}"
+            f" samples, r - H[u] {row['model_onset']:.3f} % at onset, hybrid "
+            f"{row['hybrid']:.3f} % (onset {row['hybrid_onset']:.3f})" for row in sweep)
+        first, last = sweep[0], sweep[-1]
+        # gaps as printed (3 decimals): -0.000 is no gap
+        gaps = [round(row["hybrid"] - i["hybrid"], 3) for row in (first, last)]
+        trend = ("close it" if gaps[1] <= 0 else "narrow it" if gaps[1] < gaps[0]
+                 else "do not narrow it: the lag is not what separates the two here")
+        lines.append(
+            f"More gain: K Ts s_max / n <= 1 caps K at fixed n (the controller refuses more), so "
+            f"K grows only with the sub-steps n; at the limit with the same PI gains: {cells}. "
+            f"From n = {first['substeps']} to {last['substeps']} the gap to the inverse's "
+            f"hybrid goes from {gaps[0] + 0.0:+.3f} to {gaps[1] + 0.0:+.3f} points: more "
+            f"sub-steps {trend}.")
+    return lines
+
+
 def table(result: dict) -> str:
-    """The plant's table as text (error rates in %)."""
+    """The plant's table as text (error rates in %), then :func:`explanation`."""
     head = (f"{result['plant']}: selected model {result['model']}, inversion-free K = "
             f"{result['inversion_free_gain']:.4g} (limit {result['gain_limit']:.4g}, "
             f"s_max {result['model_max_slope']:.4g}, {result['substeps']} sub-steps)")
@@ -330,7 +471,7 @@ def table(result: dict) -> str:
         cells = "".join(f"{row[c]:>22.4f}" for c in COLUMNS)
         lines.append(f"{name:<16}{cells}   kp {row['pi_gains'][0]:.4g}, ki "
                      f"{row['pi_gains'][1]:.4g}")
-    return "\n".join(lines)
+    return "\n".join(lines + ["  " + text for text in explanation(result)])
 
 
 def figure(result: dict):
@@ -381,7 +522,9 @@ def bouc_wen_case() -> Case:
     y_hi, y_lo = float(sweep.max()), float(sweep[-1])
     span = y_hi - y_lo
     ref = one_sided_sinusoid(0.4 * span, 1.0, ts, 2.0, offset=y_lo + 0.5 * span).values
-    return Case("bouc_wen", make, ts, ref, 0.0, ((0.0, 4.0), (0.0, 400.0)), 24, start=1000)
+    # ki up to 2 / (Ts s), the stability limit of an integral loop on a static slope s ~ 1
+    # (the plant's dy/du at the loop's middle; its largest is about 2)
+    return Case("bouc_wen", make, ts, ref, 0.0, ((0.0, 4.0), (0.0, 2000.0)), 24, start=1000)
 
 
 def preisach_dynamics_case() -> Case:
