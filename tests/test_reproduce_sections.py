@@ -143,6 +143,16 @@ def test_compensators_table_on_equal_terms(res, study):
     assert i["open_loop"] == pytest.approx(_rate(res, "open_loop", "best"), rel=1e-12)
     # the inversion-free loss sits at the onset, where the model's slope vanishes
     assert f["hybrid_onset"] > f["hybrid_elsewhere"] and f["hybrid_onset"] > i["hybrid_onset"]
+    # the why: its command trails the exact inverse most at the onset, and the internal
+    # model's own tracking error r - H[u] falls with the sub-steps (K at its limit ~ n)
+    lag = comp["lag"]
+    assert lag["lag_onset_samples"] >= lag["lag_elsewhere_samples"]
+    assert lag["model_onset"] > lag["model_elsewhere"]
+    sweep = comp["substep_sweep"]
+    assert [row["substeps"] for row in sweep] == [1, 4, 16]
+    for a, b in zip(sweep, sweep[1:]):
+        assert b["model_onset"] < a["model_onset"]
+        assert b["gain"] == pytest.approx(a["gain"] * b["substeps"] / a["substeps"], rel=1e-12)
 
 
 def test_report_has_the_section_tables(study, res):
@@ -154,6 +164,8 @@ def test_report_has_the_section_tables(study, res):
     for row in ROWS:
         assert f"| {row} | " in text
     assert "Inversion-free + PI loses against the best inverse-based hybrid by" in text
+    assert "- **Why (measured).** The feedforward is an integral loop" in text
+    assert "More gain: K Ts s_max / n <= 1 caps K at fixed n" in text
     assert "| families |" in text and "| compensators |" in text  # timings
 
 

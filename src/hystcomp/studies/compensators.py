@@ -430,8 +430,8 @@ def explanation(result: dict) -> list[str]:
         "hybrid_elsewhere"]
     where = "the onset window" if d_on >= d_else else "away from the onset"
     lines = [
-        f"Inversion-free hybrid {'loses' if gap > 0 else 'wins' if gap < 0 else 'ties'} by "
-        f"{abs(gap):.3f} points "
+        f"Inversion-free hybrid "
+        f"{f'loses by {gap:.3f} points' if gap > 0 else f'wins by {-gap:.3f} points' if gap < 0 else 'ties'} "
         f"({f['hybrid']:.3f} against {i['hybrid']:.3f} %); the difference is {d_on:+.3f} "
         f"points in the onset window and {d_else:+.3f} elsewhere, largest {where}.",
         f"Lag: its command trails the exact inverse of the same model by "
