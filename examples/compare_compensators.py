@@ -5,7 +5,10 @@ Run ``PYTHONPATH=src python examples/compare_compensators.py [--quick] [--plants
 A thin script over the library study :mod:`hystcomp.studies.compensators` (its docstring
 describes the methods, the shared identification record and the tuning budget): one table per
 plant on the terminal and, with ``--out``, one figure per plant (``compare_<plant>.png``) and
-``results.json``. ``--quick`` uses :meth:`Settings.reduced` (the tests' settings).
+``results.json``. Under each table: the inversion-free feedforward's measured lag against the
+exact inverse and its sub-step sweep (:func:`~hystcomp.studies.compensators.explanation`).
+``--quick`` uses :meth:`Settings.reduced` (the tests' settings). Run time on 2 shared cores:
+about 3 min for the three plants, under 1 min with ``--quick``.
 """
 
 from __future__ import annotations
