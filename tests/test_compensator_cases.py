@@ -90,6 +90,11 @@ def test_inversion_free_respects_its_step_size_limit(result):
     for a, b in zip(sweep, sweep[1:]):
         assert b["model_onset"] <= a["model_onset"]
         assert b["lag_onset_samples"] <= a["lag_onset_samples"]
+    # with the inverse's PI gains the hybrid tends to the inverse's as the lag vanishes
+    target = res["rows"]["inverse"]["hybrid"]
+    assert all(np.isfinite(row["hybrid_inverse_gains"]) for row in sweep)
+    assert (abs(sweep[-1]["hybrid_inverse_gains"] - target)
+            <= abs(sweep[0]["hybrid_inverse_gains"] - target))
 
 
 def test_what_each_plant_structure_implies(result):

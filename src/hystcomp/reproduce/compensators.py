@@ -113,7 +113,7 @@ class CompensatorsSection:
             f"- **Why (measured).** The feedforward is an integral loop around the model, so "
             f"its command lags the model's exact inverse by about (dr/dt) / (K s), s the "
             f"model's slope, worst where s vanishes. {why[1]}",
-            f"- {why[2]}", ""]
+            *(f"- {text}" for text in why[2:]), ""]
         return lines
 
     def _gain_text(self) -> str:

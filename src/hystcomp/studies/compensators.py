@@ -336,13 +336,16 @@ def feedforward_lag(ifree: InversionFreeFeedforward, inverse_command: np.ndarray
 
 
 def substep_sweep(case: Case, ifree: InversionFreeFeedforward, inverse_command: np.ndarray,
-                  gains, counts: tuple[int, ...]) -> list[dict]:
+                  gains, counts: tuple[int, ...], inverse_gains=None) -> list[dict]:
     """The inversion-free hybrid at its step-size limit for each sub-step count ``n`` of
     ``counts``: ``K = n / (Ts s_max)`` grows with ``n``, so its lag ``~ 1/K`` falls as ``1/n``.
 
     The PI gains stay ``gains`` (the inversion-free row's), so only the feedforward changes.
     Per count: ``substeps``, ``gain``, the undisturbed hybrid's error rates ``hybrid``,
-    ``hybrid_onset``, ``hybrid_elsewhere`` (%), and :func:`feedforward_lag`'s measures.
+    ``hybrid_onset``, ``hybrid_elsewhere`` (%), and :func:`feedforward_lag`'s measures; with
+    ``inverse_gains`` (the best inverse's PI gains) also ``hybrid_inverse_gains``, the hybrid's
+    error rate with those: as the lag vanishes it tends to the inverse's hybrid, so what is
+    left between the two rows is the PI tuning.
     """
     lo, hi = case.make().input_range
     rows = []
@@ -354,7 +357,14 @@ def substep_sweep(case: Case, ifree: InversionFreeFeedforward, inverse_command: 
         res = simulate(case.make(), _hybrid(ff, gains, case, lo, hi), case.reference,
                        start=case.start)
         onset, elsewhere = onset_split(res.e[case.start:], case.reference[case.start:])
-        rows.append({"substeps": int(n), "gain": ff.gain,
+        if inverse_gains is not None:
+            alt = simulate(case.make(), _hybrid(ff, inverse_gains, case, lo, hi),
+                           case.reference, start=case.start)
+            extra = {"hybrid_inverse_gains": error_rate_percent(alt.e, case.reference,
+                                                                case.start)}
+        else:
+            extra = {}
+        rows.append({**extra, "substeps": int(n), "gain": ff.gain,
                      "hybrid": error_rate_percent(res.e, case.reference, case.start),
                      "hybrid_onset": onset, "hybrid_elsewhere": elsewhere,
                      **feedforward_lag(ff, inverse_command, case.reference, case.start)})
@@ -381,8 +391,9 @@ def compare(case: Case, settings: Settings | None = None,
         and ``pi_gains``), ``inversion_free_gain``, ``gain_limit``, ``model_max_slope``,
         ``substeps``, ``lag`` (:func:`feedforward_lag` of the inversion-free feedforward
         against the best inverse's command), ``substep_sweep`` (:func:`substep_sweep` over
-        ``settings.sweep_substeps``), ``seconds``, and for :func:`figure` ``signals`` ((method, structure) ->
-        undisturbed error), ``t`` and ``reference``.
+        ``settings.sweep_substeps``, with the best inverse's PI gains too), ``seconds``, and
+        for :func:`figure` ``signals`` ((method, structure) -> undisturbed error), ``t`` and
+        ``reference``.
     """
     import time
 
@@ -415,7 +426,7 @@ def compare(case: Case, settings: Settings | None = None,
             "lag": feedforward_lag(ifree, inverse_command, r, case.start),
             "substep_sweep": substep_sweep(case, ifree, inverse_command,
                                            rows["inversion_free"]["pi_gains"],
-                                           settings.sweep_substeps),
+                                           settings.sweep_substeps, rows["inverse"]["pi_gains"]),
             "seconds": time.perf_counter() - t0,
             "signals": signals, "t": np.arange(r.size) * case.sample_time, "reference": r}
 
@@ -429,9 +440,10 @@ def explanation(result: dict) -> list[str]:
     d_on, d_else = f["hybrid_onset"] - i["hybrid_onset"], f["hybrid_elsewhere"] - i[
         "hybrid_elsewhere"]
     where = "the onset window" if d_on >= d_else else "away from the onset"
+    verdict = (f"loses by {gap:.3f} points" if gap > 0 else f"wins by {-gap:.3f} points"
+               if gap < 0 else "ties")
     lines = [
-        f"Inversion-free hybrid "
-        f"{f'loses by {gap:.3f} points' if gap > 0 else f'wins by {-gap:.3f} points' if gap < 0 else 'ties'} "
+        f"Inversion-free hybrid {verdict} "
         f"({f['hybrid']:.3f} against {i['hybrid']:.3f} %); the difference is {d_on:+.3f} "
         f"points in the onset window and {d_else:+.3f} elsewhere, largest {where}.",
         f"Lag: its command trails the exact inverse of the same model by "
@@ -458,6 +470,13 @@ def explanation(result: dict) -> list[str]:
             f"From n = {first['substeps']} to {last['substeps']} the gap to the inverse's "
             f"hybrid goes from {gaps[0] + 0.0:+.3f} to {gaps[1] + 0.0:+.3f} points: more "
             f"sub-steps {trend}.")
+        if "hybrid_inverse_gains" in first:
+            alt = ", ".join(f"{row['hybrid_inverse_gains']:.3f}" for row in sweep)
+            counts = ", ".join(str(row["substeps"]) for row in sweep)
+            lines.append(
+                f"PI tuning: with the best inverse's PI gains instead the inversion-free hybrid "
+                f"gives {alt} % at n = {counts} (the inverse's hybrid {i['hybrid']:.3f} %); "
+                f"its own gains give {f['hybrid']:.3f} % at n = {result['substeps']}.")
     return lines
 
 
@@ -522,9 +541,9 @@ def bouc_wen_case() -> Case:
     y_hi, y_lo = float(sweep.max()), float(sweep[-1])
     span = y_hi - y_lo
     ref = one_sided_sinusoid(0.4 * span, 1.0, ts, 2.0, offset=y_lo + 0.5 * span).values
-    # ki up to 2 / (Ts s), the stability limit of an integral loop on a static slope s ~ 1
-    # (the plant's dy/du at the loop's middle; its largest is about 2)
-    return Case("bouc_wen", make, ts, ref, 0.0, ((0.0, 4.0), (0.0, 2000.0)), 24, start=1000)
+    # a static plant of slope s <= s_max ~ 2 behind the loop's one-sample delay: kp s <= 1 and
+    # ki Ts s <= 1 (deadbeat; unstable from about 2) bound the PI gains
+    return Case("bouc_wen", make, ts, ref, 0.0, ((0.0, 0.5), (0.0, 500.0)), 24, start=1000)
 
 
 def preisach_dynamics_case() -> Case:
