@@ -8,7 +8,7 @@ plant on the terminal and, with ``--out``, one figure per plant (``compare_<plan
 ``results.json``. Under each table: the inversion-free feedforward's measured lag against the
 exact inverse and its sub-step sweep (:func:`~hystcomp.studies.compensators.explanation`).
 ``--quick`` uses :meth:`Settings.reduced` (the tests' settings). Run time on 2 shared cores:
-about 3 min for the three plants, under 1 min with ``--quick``.
+about 2 min for the three plants, under 1 min with ``--quick``.
 """
 
 from __future__ import annotations
