@@ -386,7 +386,8 @@ def main(argv=None) -> int:
     for name in ("hybrid", "hybrid_disturbed"):
         kp, ki, kd = m["gains"][name]
         print(f"  {name} gains (best and oracle, output units): kp {kp:.4g}, ki {ki:.4g} 1/s, "
-              f"kd {kd:.4g} s")
+              f"kd {kd:.4g} s; [families.gains] of `hystcomp reproduce`: "
+              f"{name} = [{kp!r}, {ki!r}, {kd!r}]")
     print(f"  interference floors (% of the reference range): first sample, before any loop "
           f"can act, {m['interference_first_sample_percent']:.3f}; below the rest position "
           f"(max of d - r, the MSMA cannot retract past 0 mm) "

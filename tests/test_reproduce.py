@@ -38,7 +38,15 @@ from hystcomp.reproduce.outputs import MARKER, output_names
     ("[families.quick]\ncandidates = 'kp kp'\n", r"families.quick.candidates must be"),
     ("[families]\ncandidates = ' '\n", r"families.candidates must be"),
     ("[families]\nsamples = 999\n", r"families.samples must be an integer >= 1000 <= 1e\+06"),
-    ("[families]\ngains = [0.0, 1.0, 2.0]\n", r"families.gains must be a list of 2 numbers"),
+    ("[families]\ngains = [0.0, 1.0, 2.0]\n", r"unknown config key families.gains in"),
+    ("[families.gains]\nhybrid = [0.0, 1.0]\n",
+     r"families.gains.hybrid must be a list of 3 numbers"),
+    ("[families.gains]\nopen_loop = [0.0, 0.0, 0.0]\n",
+     r"unknown config key families.gains.open_loop"),
+    ("[families]\nderivative_filter = -1e-4\n",
+     r"families.derivative_filter must be a number >= 0 <= 1"),
+    ("[families]\nfloor_seeds = 0\n", r"families.floor_seeds must be an integer >= 1"),
+    ("[families.quick]\nfloor_seeds = 100001\n", r"families.quick.floor_seeds must be an"),
     ("[compensators]\npaper_inverse = 'mine'\n",
      r"compensators.paper_inverse must be a string one of 'reproduction', 'shared_record'"),
     ("[compensators]\nsubsteps = 0\n", r"compensators.substeps must be an integer >= 1"),
@@ -53,7 +61,9 @@ def test_bad_config_is_refused_naming_the_key(tmp_path, text, message):
 
 @pytest.mark.parametrize("text, key", [("[reference]\nsamples = 3\n", "reference.samples"),
                                        ("[families]\ncandidates = 'kp nope'\n",
-                                        "families.candidates")])
+                                        "families.candidates"),
+                                       ("[families.gains]\nhybrid = [1.0]\n",
+                                        "families.gains.hybrid")])
 def test_cli_refuses_bad_config_before_any_work(tmp_path, capsys, text, key):
     path = tmp_path / "c.toml"
     path.write_text(text)

@@ -14,7 +14,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from hystcomp.control import InverseFeedforward
+from hystcomp.control import InverseFeedforward, InverseLoopController, reachable_range
 from hystcomp.experiments import identify_inverse
 from hystcomp.metrics import error_rate_percent
 from hystcomp.plants import HammersteinPlant, MSMAActuator, PreisachPlant
@@ -22,7 +22,7 @@ from hystcomp.plants.dynamics import LinearDynamics
 from hystcomp.reproduce import compensators, families, results_dict
 from hystcomp.reproduce.outputs import report_markdown
 from hystcomp.reproduce.oracle import OraclePlant
-from hystcomp.reproduce.setup import make_plant
+from hystcomp.reproduce.setup import make_interference, make_plant
 from hystcomp.simulate import simulate
 from hystcomp.studies.compensators import COLUMNS, METHODS
 
@@ -100,6 +100,59 @@ def test_oracle_is_the_floor_under_feedback(res):
             assert o["rmse"] <= b["rmse"]
 
 
+def test_interference_floor_by_hand():
+    """r = [0, .5, 1, .5, 0] (range 1), d = [.01, .05, 0, -.2, .03], stroke [0, .9]: below the
+    rest position max(0, d - r) peaks at k = 4 (0.03), above the stroke max(0, r - d - .9) at
+    k = 2 (0.1); the first sample leaves |d(0)| = 0.01."""
+    r = np.array([0.0, 0.5, 1.0, 0.5, 0.0])
+    d = np.array([0.01, 0.05, 0.0, -0.2, 0.03])
+    f = families.interference_floor(r, d, (0.0, 0.9))
+    assert f["below_rest_percent"] == pytest.approx(3.0, abs=1e-12)
+    assert f["above_stroke_percent"] == pytest.approx(10.0, abs=1e-12)
+    assert f["floor_percent"] == pytest.approx(10.0, abs=1e-12) and f["worst_sample"] == 2
+    assert f["first_sample_percent"] == pytest.approx(1.0, abs=1e-12)
+    # a rest position at 0.02: d + 0.02 - r peaks at k = 4 (0.05); stroke high enough: no
+    # upper bound
+    f = families.interference_floor(r, d, (0.02, 2.0))
+    assert f["below_rest_percent"] == pytest.approx(5.0, abs=1e-12)
+    assert f["above_stroke_percent"] == 0.0 and f["worst_sample"] == 4
+    # from sample 1: range still 1 (r[1:] spans 0 .. 1), no first-sample floor
+    f = families.interference_floor(r, d, (0.0, 0.9), start=1)
+    assert f["below_rest_percent"] == pytest.approx(3.0, abs=1e-12)
+    assert f["first_sample_percent"] == 0.0 and f["worst_sample"] == 2
+
+
+def test_floor_distribution_over_seeds(study):
+    """Independent route: the excess of each seed's interference over the reference, by
+    numpy here; the median and the fraction above 1.65 % from those."""
+    cfg, r = study.config, study.reference.values
+    got = families.floor_distribution(cfg, r, (0.0, 10.0), 7)
+    floors = [100 * max(0.0, float(np.max(make_interference(cfg, s).values - r))) / np.ptp(r)
+              for s in range(7)]
+    assert got["median_percent"] == pytest.approx(np.median(floors), rel=1e-12)
+    assert got["fraction_above_paper"] == pytest.approx(np.mean(np.array(floors) > 1.65))
+    assert got["min_percent"] <= got["median_percent"] <= got["max_percent"]
+
+
+def test_physical_floor_below_oracle_below_best(res, study):
+    """On the interference row, against the true displacement: the signals' floor <= the
+    oracle <= the best model. The floor is static (the mechanics' transient undershoot is
+    neglected), so the oracle may sit under it by at most 0.01 % of the range; the oracle's
+    bisection is exact, the best model's inverse is not, so it may not beat the oracle."""
+    fam = res["families"]
+    floor = fam["interference_floor"]
+    oracle = _rate(res, "hybrid_disturbed", "oracle", "true")
+    best = _rate(res, "hybrid_disturbed", "best", "true")
+    assert floor["floor_percent"] <= oracle + 0.01
+    assert floor["first_sample_percent"] <= oracle + 1e-9
+    assert oracle <= best
+    # the floor is the evaluation's own interference realisation
+    again = families.interference_floor(study.reference.values, study.interference.values,
+                                        OraclePlant(make_plant(study.config, 0)).input_range)
+    assert floor == again
+    assert "physical floor" in " ".join(study.sections["families"].report())
+
+
 def _relays():
     """60 relays with distinct random thresholds alpha > beta in (0, 1) (seeded)."""
     ab = np.sort(np.random.default_rng(5).uniform(0.02, 0.98, (60, 2)), axis=1)
@@ -170,15 +223,39 @@ def _rerun(study, section, **table):
 
 
 def test_non_default_section_config_is_honoured(study):
-    fam = _rerun(study, families, families__kp_levels=20, families__gains=[0.2, 150.0],
-                 families__quick__samples=6000)
+    fam = _rerun(study, families, families__kp_levels=20,
+                 families__gains__hybrid=[0.2, 150.0, 1e-5],
+                 families__gains__hybrid_disturbed=[0.1, 400.0, 0.0],
+                 families__derivative_filter=1e-3, families__quick__samples=6000,
+                 families__quick__floor_seeds=4, families__quick__loops=5)
     model = fam.selection.model
     lo, hi = model.input_range
     grid = (np.unique(model.alpha) - lo) / ((hi - lo) / 20) - 0.5  # cell-centred levels j
     assert np.allclose(grid, np.round(grid), atol=1e-9) and grid.max() <= 19
-    assert fam.gains == [0.2, 150.0]
-    assert fam.results()["inverse_loop_gains"] == {"kp": 0.2, "ki_per_s": 150.0}
+    out = fam.results()
+    assert out["inverse_loop_gains"] == {
+        "hybrid": {"kp": 0.2, "ki_per_s": 150.0, "kd_s": 1e-5},
+        "hybrid_disturbed": {"kp": 0.1, "ki_per_s": 400.0, "kd_s": 0.0}}
+    assert out["derivative_filter_s"] == 1e-3
     assert 6000 <= fam.data.u.size < 6000 * 1.1  # decimated to about `samples`
+    # 5 decaying loops: the record is shorter than the default's 8 (same loop error)
+    assert fam.data.t[-1] < study.sections["families"].data.t[-1]
+    # 4 floor seeds: the fraction above the paper's figure is a multiple of 1/4
+    dist = out["interference_floor_seeds"]
+    assert dist["seeds"] == 4 and (4 * dist["fraction_above_paper"]).is_integer()
+    # the hybrid really ran with those gains and that filter: the same loop built here
+    ts = study.config["plant"]["sample_time"]
+    plant = make_plant(study.config, study.seeds["plant_noise"])
+    for row, g in (("hybrid", (0.2, 150.0, 1e-5)), ("hybrid_disturbed", (0.1, 400.0, 0.0))):
+        ctl = InverseLoopController.from_model(model, *g, sample_time=ts,
+                                               u_min=plant.input_range[0],
+                                               u_max=plant.input_range[1],
+                                               target_range=reachable_range(model),
+                                               derivative_filter=1e-3)
+        d = study.interference if row == "hybrid_disturbed" else None
+        sim = simulate(make_plant(study.config, study.seeds["plant_noise"]), ctl,
+                       study.reference, d)
+        assert np.array_equal(sim.u, fam.simulations[(row, "best")].u)
     comp = _rerun(study, compensators, compensators__substeps=2, compensators__gain_swarm=True,
                   compensators__paper_inverse="shared_record",
                   compensators__quick__n_particles=2, compensators__quick__max_iter=2)

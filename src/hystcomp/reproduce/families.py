@@ -11,10 +11,18 @@ On the reproduction's own plant, reference, noise and interference seeds:
   the coil lag and the mechanics, so that they do not pass for hysteresis), compensated by its
   exact inverse (:class:`~hystcomp.control.InverseFeedforward` from the model's
   ``inverse_state()``); the hybrid is the loop u = H⁻¹[r + PI(e)]
-  (:class:`~hystcomp.control.InverseLoopController`, gains in output units);
+  (:class:`~hystcomp.control.InverseLoopController`, gains in output units, per scenario from
+  the config: ``examples/model_compensation.py`` tunes them by
+  :func:`~hystcomp.tuning.tune_inverse_loop` on other interference and noise seeds);
 * **oracle floor**: the same open loop and loop structure around
   :class:`~hystcomp.reproduce.oracle.OraclePlant`, the exact inverse of the plant's own
-  hysteresis (it reads the plant's state: a yardstick, not a controller).
+  hysteresis (it reads the plant's state: a yardstick, not a controller);
+* **physical floor** of the interference scenario (:func:`interference_floor`, from the
+  reference and the interference alone): the output is y = x + d with the displacement x in
+  the stroke [x_lo, x_hi], so no input brings the true error below
+  max_k max(0, d(k) + x_lo - r(k), r(k) - d(k) - x_hi); and no causal loop acts on the first
+  sample, which leaves |d(0)|. Its distribution over ``floor_seeds`` interference seeds shows
+  whether the paper's 1.65 % is reachable for a realisation.
 
 Every figure is given against the measured output and against the true displacement (the
 measured output without the sensor noise, the interference included: it displaces the
@@ -39,9 +47,10 @@ from ..simulate import SimulationResult, simulate
 from ..studies.compensators import Case, Settings, select, shared_record
 from .config import Rule
 from .oracle import OraclePlant
-from .setup import MECHANICS_FREQUENCY, make_plant
+from .setup import MECHANICS_FREQUENCY, make_interference, make_plant
 
-__all__ = ["RULES", "FamiliesSection", "inverse_loop", "run", "settings", "check", "case"]
+__all__ = ["RULES", "FamiliesSection", "inverse_loop", "interference_floor", "floor_distribution",
+           "run", "settings", "check", "case"]
 
 NAME = "families"
 #: (row, reproduction scenario of the paper's method, interference?)
@@ -58,11 +67,13 @@ _KEYS = {
     "loops": Rule(int, low=2, high=100),
     "loop_error": Rule(float, low=0, low_open=True, high=0.1),
     "samples": Rule(int, low=1000, high=1_000_000),
+    "floor_seeds": Rule(int, low=1, high=100_000),
 }
 #: Config keys of the ``[families]`` table (``[families.quick]``: the quick run's values).
 RULES: dict[str, Rule] = {
     **{f"{NAME}.{k}": r for k, r in _KEYS.items()},
-    f"{NAME}.gains": Rule(list, length=2),
+    f"{NAME}.derivative_filter": Rule(float, low=0, high=1.0),
+    **{f"{NAME}.gains.{row}": Rule(list, length=3) for row, *_ in ROWS if row != "open_loop"},
     **{f"{NAME}.quick.{k}": r for k, r in _KEYS.items() if k != "kp_levels"},
 }
 
@@ -111,13 +122,62 @@ def study_settings(cfg: dict[str, Any]) -> Settings:
 
 def inverse_loop(inverse: InverseFeedforward, gains, sample_time: float,
                  input_range: tuple[float, float],
-                 target_range: tuple[float, float] | None) -> InverseLoopController:
-    """The best hybrid structure u = sat(H⁻¹[sat(r + kp e + ki Ts Σe)]) (output-unit gains
-    ``(kp, ki)``), saturated and with its anti-windup at ``input_range`` and, for the target,
-    at ``target_range`` (the outputs the model reaches; None: unbounded)."""
-    return InverseLoopController(inverse, gains[0], gains[1], 0.0, sample_time=sample_time,
+                 target_range: tuple[float, float] | None,
+                 derivative_filter: float = 0.0) -> InverseLoopController:
+    """The best hybrid structure u = sat(H⁻¹[sat(r + PID(e))]) (output-unit gains
+    ``(kp, ki, kd)``, the derivative through a first-order filter of ``derivative_filter``
+    seconds), saturated and with its anti-windup at ``input_range`` and, for the target, at
+    ``target_range`` (the outputs the model reaches; None: unbounded)."""
+    return InverseLoopController(inverse, *gains, sample_time=sample_time,
                                  u_min=input_range[0], u_max=input_range[1],
-                                 target_range=target_range)
+                                 target_range=target_range, derivative_filter=derivative_filter)
+
+
+def interference_floor(reference: np.ndarray, interference: np.ndarray,
+                       stroke: tuple[float, float], start: int = 0) -> dict[str, float]:
+    """The error rate no input can beat against an output interference, from the signals alone.
+
+    With the true output y(k) = x(k) + d(k) and the displacement x(k) in the stroke
+    [x_lo, x_hi] (the hysteresis output at the ends of the input range; the mechanics' small
+    transient overshoot is neglected: a static bound), the true error obeys
+
+    .. math:: |r(k) - y(k)| \ge \max(0,\; d(k) + x_{lo} - r(k),\; r(k) - d(k) - x_{hi})
+
+    and, as a fraction of the reference range R over k >= ``start``, the error rate (Zhou et
+    al. 2016, section 3: 100 max|e| / R) is at least ``floor_percent``, the larger of
+    ``below_rest_percent`` and ``above_stroke_percent``. ``first_sample_percent`` is
+    100 |d(0)| / R when the window starts at 0 (else 0): no causal loop acts on the first
+    sample (the plant is at rest there, and so is the reproduction's reference).
+
+    Returns
+    -------
+    dict
+        ``below_rest_percent``, ``above_stroke_percent``, ``floor_percent``,
+        ``first_sample_percent`` and ``worst_sample`` (the k of the floor).
+    """
+    r = np.asarray(reference, dtype=np.float64)[start:]
+    d = np.asarray(interference, dtype=np.float64)[start:]
+    span = float(np.ptp(np.asarray(reference, dtype=np.float64)[start:]))
+    below = np.maximum(0.0, d + stroke[0] - r)
+    above = np.maximum(0.0, r - d - stroke[1])
+    gap = np.maximum(below, above)
+    return {"below_rest_percent": float(100.0 * below.max() / span),
+            "above_stroke_percent": float(100.0 * above.max() / span),
+            "floor_percent": float(100.0 * gap.max() / span),
+            "first_sample_percent": float(100.0 * abs(d[0]) / span) if start == 0 else 0.0,
+            "worst_sample": int(start + np.argmax(gap))}
+
+
+def floor_distribution(cfg: dict[str, Any], reference: np.ndarray, stroke: tuple[float, float],
+                       n_seeds: int, start: int = 0) -> dict[str, Any]:
+    """:func:`interference_floor` of the ``[interference]`` generator at seeds 0 .. n_seeds-1:
+    its median, range and the fraction of seeds whose floor exceeds the paper's figure."""
+    floors = np.array([interference_floor(reference, make_interference(cfg, s).values, stroke,
+                                          start)["floor_percent"] for s in range(n_seeds)])
+    paper = PAPER["hybrid_disturbed"]
+    return {"seeds": n_seeds, "median_percent": float(np.median(floors)),
+            "min_percent": float(floors.min()), "max_percent": float(floors.max()),
+            "paper_percent": paper, "fraction_above_paper": float(np.mean(floors > paper))}
 
 
 def _metrics(res: SimulationResult, noise: np.ndarray) -> dict[str, dict[str, float]]:
@@ -136,9 +196,12 @@ class FamiliesSection:
 
     data: Dataset
     selection: ModelSelection
-    gains: list[float]
+    gains: dict[str, list[float]]
+    derivative_filter: float
     rows: dict[str, dict[str, Any]]
     simulations: dict[tuple[str, str], SimulationResult]
+    floor: dict[str, float]
+    floor_seeds: dict[str, Any]
     seconds: float
 
     def results(self) -> dict[str, Any]:
@@ -146,24 +209,31 @@ class FamiliesSection:
         # the fit times are in the report's timings: results.json depends on the seeds only
         table = [{k: v for k, v in row.items() if k != "fit_seconds"}
                  for row in self.selection.table]
+        gains = {name: dict(zip(("kp", "ki_per_s", "kd_s"), g)) for name, g in self.gains.items()}
         return {"best": self.selection.best, "selection": table,
                 "identification_samples": int(self.data.u.size),
-                "inverse_loop_gains": {"kp": self.gains[0], "ki_per_s": self.gains[1]},
-                "paper_error_rate_percent": PAPER, "scenarios": self.rows}
+                "inverse_loop_gains": gains, "derivative_filter_s": self.derivative_filter,
+                "paper_error_rate_percent": PAPER, "scenarios": self.rows,
+                "interference_floor": self.floor, "interference_floor_seeds": self.floor_seeds}
 
     def report(self) -> list[str]:
         """The section of ``report.md``."""
         lines = ["## Model families: paper | paper's method here | best model here | "
                  "oracle floor", "",
                  "| scenario | paper | paper's method here | best model here "
-                 f"({self.selection.best}) | oracle floor |", "|---|---|---|---|---|"]
+                 f"({self.selection.best}) | oracle floor | physical floor (true) |",
+                 "|---|---|---|---|---|---|"]
         for name, *_ in ROWS:
             row = self.rows[name]
             cells = " | ".join(f"{row[c]['measured']['error_rate_percent']:.3f} / "
                                f"{row[c]['true']['error_rate_percent']:.3f} %" for c in COLUMNS)
-            lines.append(f"| {name} | {PAPER[name]:.2f} % | {cells} |")
+            phys = (f"{self.floor['floor_percent']:.3f} %" if name == "hybrid_disturbed"
+                    else "0 (no interference)")
+            lines.append(f"| {name} | {PAPER[name]:.2f} % | {cells} | {phys} |")
         sel = ", ".join(f"{r['name']} {r['validation_nrmse_percent']:.3f} %"
                         for r in self.selection.table)
+        gains = "; ".join(f"{name}: kp {g[0]:.4g}, ki {g[1]:.4g} 1/s, kd {g[2]:.3g} s"
+                          for name, g in self.gains.items())
         lines += [
             "", "Error rate, measured output / true (noise-free) displacement. The paper's "
             "simulation has no sensor noise, so compare its figures with the true column; on "
@@ -172,15 +242,37 @@ class FamiliesSection:
             f"- **Best model.** `select_model` on one slow identification record "
             f"({self.data.u.size} samples of decaying loops; free-run validation "
             f"NRMSE on the held-back 30 %: {sel}) picks `{self.selection.best}`; its exact "
-            "inverse is the feedforward. The hybrid is u = H⁻¹[r + PI(e)] "
-            f"(`InverseLoopController`, kp {self.gains[0]:g}, ki {self.gains[1]:g} 1/s, in "
-            "output units) for the best model and the oracle; the paper's method keeps its "
-            "own structure and crossover-PSO gains.",
+            "inverse is the feedforward. The hybrid is u = H⁻¹[r + PID(e)] "
+            f"(`InverseLoopController`, output units, derivative filter "
+            f"{self.derivative_filter:g} s; {gains}; config `[families.gains]`, tuned by "
+            "`examples/model_compensation.py` on other interference and noise seeds) for the "
+            "best model and the oracle; the paper's method keeps its own structure and "
+            "crossover-PSO gains.",
             "- **Oracle floor.** The exact inverse of the plant's own hysteresis, solved from "
             "the plant's internal state each sample (`hystcomp.reproduce.oracle`, THEORY.md "
             "section 14): a benchmark yardstick, not a controller. What it leaves is the coil "
-            "lag, the mechanics and the noise. " + self._open_loop_note(), ""]
+            "lag, the mechanics and the noise. " + self._open_loop_note(),
+            "- **Physical floor.** " + self._floor_note(), ""]
         return lines
+
+    def _floor_note(self) -> str:
+        """The interference floor of this realisation and over the other seeds, in words."""
+        f, dist = self.floor, self.floor_seeds
+        paper = PAPER["hybrid_disturbed"]
+        bound = max(f["floor_percent"], f["first_sample_percent"])
+        verdict = ("is not reachable by any input" if bound > paper
+                   else "is not excluded by this bound")
+        return (f"The displacement cannot go below its rest position or above its full stroke, "
+                f"so where the interference exceeds the reference no input helps: "
+                f"max_k max(0, d - r) is {f['below_rest_percent']:.3f} % of the range (sample "
+                f"{f['worst_sample']}), max_k max(0, r - d - stroke) "
+                f"{f['above_stroke_percent']:.3f} %, and the first sample, before any loop can "
+                f"act, leaves {f['first_sample_percent']:.3f} %. The paper's {paper} % "
+                f"{verdict} for this interference realisation (true displacement; a static "
+                f"bound). Over interference seeds 0-{dist['seeds'] - 1} the floor has median "
+                f"{dist['median_percent']:.3f} % (range {dist['min_percent']:.3f} - "
+                f"{dist['max_percent']:.3f} %), and {100 * dist['fraction_above_paper']:.0f} % "
+                f"of the seeds put it above {paper} %.")
 
     def _open_loop_note(self) -> str:
         """Whether the best model's open loop is above the floor, and why it may not be."""
@@ -197,7 +289,7 @@ class FamiliesSection:
 
     def summary(self) -> list[str]:
         """The section's lines of the command's output: error rate measured / true (%) of
-        every column in every row."""
+        every column in every row, then the interference's physical floor."""
         head = {"paper_method": "paper's method", "best": f"best ({self.selection.best})",
                 "oracle": "oracle floor"}
         lines = []
@@ -206,6 +298,12 @@ class FamiliesSection:
             cells = "  ".join(f"{head[c]} {row[c]['measured']['error_rate_percent']:.3f} / "
                               f"{row[c]['true']['error_rate_percent']:.3f}" for c in COLUMNS)
             lines.append(f"families {name:<17} {cells}  (% measured / true)")
+        f, dist = self.floor, self.floor_seeds
+        lines.append(f"families physical floor    hybrid_disturbed {f['floor_percent']:.3f} "
+                     f"(first sample {f['first_sample_percent']:.3f}); over "
+                     f"{dist['seeds']} interference seeds median {dist['median_percent']:.3f}, "
+                     f"{100 * dist['fraction_above_paper']:.0f} % above "
+                     f"{PAPER['hybrid_disturbed']}  (% of the range, true)")
         return lines
 
 
@@ -230,7 +328,9 @@ def run(study) -> FamiliesSection:
     u_range = plant().input_range
     oracle_range = OraclePlant(plant()).input_range
     identity = InverseFeedforward.from_model(PIModel(0.5, [0.0], [0.5]))  # y = x
-    gains = [float(g) for g in s["gains"]]
+    gains = {name: [float(g) for g in s["gains"][name]] for name, *_ in ROWS
+             if name != "open_loop"}
+    tf = s["derivative_filter"]
     best_ff = InverseFeedforward.from_model(best)
     # the outputs the model reaches at the ends of its input range (KP, Preisach, GPI)
     best_reach = reachable_range(best) if getattr(best, "input_range", None) else None
@@ -239,15 +339,18 @@ def run(study) -> FamiliesSection:
     for name, paper_scenario, disturbed in ROWS:
         d = study.interference if disturbed else None
         # the open loop is the same loop with zero gains (u = H^-1[r]): one compiled loop each
-        g = (0.0, 0.0) if name == "open_loop" else gains
-        best_ctl = inverse_loop(best_ff, g, ts, u_range, best_reach)
-        oracle_ctl = inverse_loop(identity, g, ts, oracle_range, oracle_range)
+        g = gains.get(name, (0.0, 0.0, 0.0))
+        best_ctl = inverse_loop(best_ff, g, ts, u_range, best_reach, tf)
+        oracle_ctl = inverse_loop(identity, g, ts, oracle_range, oracle_range, tf)
         sims[(name, "paper_method")] = study.simulations[paper_scenario]
         sims[(name, "best")] = simulate(plant(), best_ctl, ref, d, start=start)
         sims[(name, "oracle")] = simulate(OraclePlant(plant()), oracle_ctl, ref, d, start=start)
         rows[name] = {col: _metrics(sims[(name, col)], noise) for col in COLUMNS}
         rows[name]["paper"] = {"error_rate_percent": PAPER[name]}
-    return FamiliesSection(data, selection, gains, rows, sims,
+    # the stroke: the hysteresis output at the ends of the input range (the oracle's range)
+    floor = interference_floor(ref.values, study.interference.values, oracle_range, start)
+    dist = floor_distribution(cfg, ref.values, oracle_range, s["floor_seeds"], start)
+    return FamiliesSection(data, selection, gains, tf, rows, sims, floor, dist,
                            time.perf_counter() - t0)
 
 
