@@ -21,7 +21,7 @@ On the reproduction's own plant, reference, noise and interference seeds:
   reference and the interference alone): the output is y = x + d with the displacement x in
   the stroke [x_lo, x_hi], so no input brings the true error below
   max_k max(0, d(k) + x_lo - r(k), r(k) - d(k) - x_hi); and no causal loop acts on the first
-  sample, which leaves |d(0)|. Its distribution over ``floor_seeds`` interference seeds shows
+  sample, which leaves ``|d(0)|``. Its distribution over ``floor_seeds`` interference seeds shows
   whether the paper's 1.65 % is reachable for a realisation.
 
 Every figure is given against the measured output and against the true displacement (the
@@ -144,9 +144,9 @@ def interference_floor(reference: np.ndarray, interference: np.ndarray,
     .. math:: |r(k) - y(k)| \ge \max(0,\; d(k) + x_{lo} - r(k),\; r(k) - d(k) - x_{hi})
 
     and, as a fraction of the reference range R over k >= ``start``, the error rate (Zhou et
-    al. 2016, section 3: 100 max|e| / R) is at least ``floor_percent``, the larger of
+    al. 2016, section 3: ``100 max|e| / R``) is at least ``floor_percent``, the larger of
     ``below_rest_percent`` and ``above_stroke_percent``. ``first_sample_percent`` is
-    100 |d(0)| / R when the window starts at 0 (else 0): no causal loop acts on the first
+    ``100 |d(0)| / R`` when the window starts at 0 (else 0): no causal loop acts on the first
     sample (the plant is at rest there, and so is the reproduction's reference).
 
     Returns
