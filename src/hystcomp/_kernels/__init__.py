@@ -3,7 +3,19 @@
 This package is the only place that imports numba. Public wrappers validate their arguments and
 call these kernels; a streaming ``step`` calls the same ``*_run`` kernel as the batch path with a
 one-sample input, so streaming, batch and chunked evaluation are bitwise identical.
+
+Composed kernels (a controller around a model's step, a loop around a plant's and a
+controller's step) take numba's first-class function types, which numba flags as experimental
+each time it compiles one. The warning says nothing a user could act on, so it is filtered here,
+for that message only.
 """
+
+import warnings
+
+from numba.core.errors import NumbaExperimentalFeatureWarning
+
+warnings.filterwarnings("ignore", message="First-class function type feature is experimental",
+                        category=NumbaExperimentalFeatureWarning)
 
 
 def entry_point(step, *example_args):
