@@ -1,7 +1,8 @@
-"""Time of the paper chain of ``hystcomp reproduce``, cold and warm, stage by stage.
+"""Time of ``hystcomp reproduce``, cold and warm, stage by stage.
 
 Each run is a fresh Python process that imports hystcomp, runs the study
-(:func:`hystcomp.reproduce.run_study`: identification, open loop, both tunings, hybrid control)
+(:func:`hystcomp.reproduce.run_study`: the paper chain of identification, open loop, both
+tunings and hybrid control, then the extra sections families, compensators and drift)
 and writes every output (:func:`hystcomp.reproduce.write_outputs`: figures, results.json,
 report.md, inverse.json) into a temporary folder, as ``hystcomp reproduce --out DIR`` does.
 
