@@ -123,12 +123,12 @@ def test_interference_floor_by_hand():
 
 
 def test_floor_distribution_over_seeds(study):
-    """Independent route: the excess of each seed's interference over the reference, by
-    numpy here; the median and the fraction above 1.65 % from those."""
+    """Independent route: per seed the larger of the interference's excess over the reference
+    and its first sample, by numpy here; the median and the fraction above 1.65 % from those."""
     cfg, r = study.config, study.reference.values
     got = families.floor_distribution(cfg, r, (0.0, 10.0), 7)
-    floors = [100 * max(0.0, float(np.max(make_interference(cfg, s).values - r))) / np.ptp(r)
-              for s in range(7)]
+    floors = [100 * max(0.0, float(np.max(d - r)), abs(d[0])) / np.ptp(r)
+              for d in (make_interference(cfg, s).values for s in range(7))]
     assert got["median_percent"] == pytest.approx(np.median(floors), rel=1e-12)
     assert got["fraction_above_paper"] == pytest.approx(np.mean(np.array(floors) > 1.65))
     assert got["min_percent"] <= got["median_percent"] <= got["max_percent"]

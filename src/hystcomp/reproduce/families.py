@@ -10,7 +10,7 @@ On the reproduction's own plant, reference, noise and interference seeds:
   (:func:`hystcomp.studies.compensators.shared_record`: decaying one-sided loops slow against
   the coil lag and the mechanics, so that they do not pass for hysteresis), compensated by its
   exact inverse (:class:`~hystcomp.control.InverseFeedforward` from the model's
-  ``inverse_state()``); the hybrid is the loop u = H⁻¹[r + PI(e)]
+  ``inverse_state()``); the hybrid is the loop u = H⁻¹[r + PID(e)]
   (:class:`~hystcomp.control.InverseLoopController`, gains in output units, per scenario from
   the config: ``examples/model_compensation.py`` tunes them by
   :func:`~hystcomp.tuning.tune_inverse_loop` on other interference and noise seeds);
@@ -42,7 +42,7 @@ from ..control.linearized import reachable_range
 from ..datasets import Dataset
 from ..identification.selection import CANDIDATES, ModelSelection
 from ..metrics import tracking_metrics
-from ..models import PIModel
+from ..models import KPModel, PIModel, PreisachModel
 from ..simulate import SimulationResult, simulate
 from ..studies.compensators import Case, Settings, select, shared_record
 from .config import Rule
@@ -168,12 +168,19 @@ def interference_floor(reference: np.ndarray, interference: np.ndarray,
             "worst_sample": int(start + np.argmax(gap))}
 
 
+def _bound(floor: dict[str, Any]) -> float:
+    """The error rate no input can go below: the larger of the stroke floor and the first
+    sample (both are lower bounds of the max error)."""
+    return max(floor["floor_percent"], floor["first_sample_percent"])
+
+
 def floor_distribution(cfg: dict[str, Any], reference: np.ndarray, stroke: tuple[float, float],
                        n_seeds: int, start: int = 0) -> dict[str, Any]:
-    """:func:`interference_floor` of the ``[interference]`` generator at seeds 0 .. n_seeds-1:
-    its median, range and the fraction of seeds whose floor exceeds the paper's figure."""
-    floors = np.array([interference_floor(reference, make_interference(cfg, s).values, stroke,
-                                          start)["floor_percent"] for s in range(n_seeds)])
+    """The lower bound of :func:`_bound` for the ``[interference]`` generator at seeds
+    0 .. n_seeds-1: its median, range and the fraction of seeds whose bound exceeds the
+    paper's figure."""
+    floors = np.array([_bound(interference_floor(reference, make_interference(cfg, s).values,
+                                                 stroke, start)) for s in range(n_seeds)])
     paper = PAPER["hybrid_disturbed"]
     return {"seeds": n_seeds, "median_percent": float(np.median(floors)),
             "min_percent": float(floors.min()), "max_percent": float(floors.max()),
@@ -259,7 +266,7 @@ class FamiliesSection:
         """The interference floor of this realisation and over the other seeds, in words."""
         f, dist = self.floor, self.floor_seeds
         paper = PAPER["hybrid_disturbed"]
-        bound = max(f["floor_percent"], f["first_sample_percent"])
+        bound = _bound(f)
         verdict = ("is not reachable by any input" if bound > paper
                    else "is not excluded by this bound")
         return (f"The displacement cannot go below its rest position or above its full stroke, "
@@ -269,7 +276,8 @@ class FamiliesSection:
                 f"{f['above_stroke_percent']:.3f} %, and the first sample, before any loop can "
                 f"act, leaves {f['first_sample_percent']:.3f} %. The paper's {paper} % "
                 f"{verdict} for this interference realisation (true displacement; a static "
-                f"bound). Over interference seeds 0-{dist['seeds'] - 1} the floor has median "
+                f"bound). Over interference seeds 0-{dist['seeds'] - 1} that bound (the larger "
+                f"of the floor and the first sample) has median "
                 f"{dist['median_percent']:.3f} % (range {dist['min_percent']:.3f} - "
                 f"{dist['max_percent']:.3f} %), and {100 * dist['fraction_above_paper']:.0f} % "
                 f"of the seeds put it above {paper} %.")
@@ -332,8 +340,10 @@ def run(study) -> FamiliesSection:
              if name != "open_loop"}
     tf = s["derivative_filter"]
     best_ff = InverseFeedforward.from_model(best)
-    # the outputs the model reaches at the ends of its input range (KP, Preisach, GPI)
-    best_reach = reachable_range(best) if getattr(best, "input_range", None) else None
+    # the outputs the model reaches at the ends of its input range, where they do not depend
+    # on the state (every hysteron down / up: KP and Preisach); other families get no target
+    # range (a GPI model's output at u_min after a cycle is above its output from rest)
+    best_reach = reachable_range(best) if isinstance(best, (KPModel, PreisachModel)) else None
     sims: dict[tuple[str, str], SimulationResult] = {}
     rows: dict[str, dict[str, Any]] = {}
     for name, paper_scenario, disturbed in ROWS:
