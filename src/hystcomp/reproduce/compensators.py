@@ -17,11 +17,11 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from ..experiments import identify_inverse
 from ..studies.compensators import (COLUMNS, METHODS, Identified, Settings, compare,
                                     explanation, figure)
 from . import families
 from .config import Rule
+from .setup import fit_inverse
 
 __all__ = ["RULES", "CompensatorsSection", "run", "settings"]
 
@@ -148,9 +148,7 @@ def run(study) -> CompensatorsSection:
     if s["paper_inverse"] == "reproduction":
         paper = study.fit.model
     else:
-        ic = cfg["identification"]
-        paper = identify_inverse(fam.data, n_operators=ic["n_operators"], method=ic["method"],
-                                 solver=ic["solver"], monotone=ic["monotone"]).model
+        paper = fit_inverse(cfg, fam.data).model
     budget = Settings(n_particles=s["n_particles"], max_iter=s["max_iter"],
                       seed=seeds[NAME], substeps=s["substeps"], gain_swarm=s["gain_swarm"])
     result = compare(case, budget, Identified(fam.data, paper, fam.selection))

@@ -17,8 +17,8 @@ from ..identification import FitResult
 from ..plants import MSMAActuator
 from ..signals import Disturbance, Signal, one_sided_sinusoid, random_interference
 
-__all__ = ["make_plant", "identify", "make_reference", "make_interference", "make_hybrid",
-           "gain_bounds"]
+__all__ = ["make_plant", "identify", "fit_inverse", "make_reference", "make_interference",
+           "make_hybrid", "gain_bounds"]
 
 #: Natural frequency of the mechanical mode when ``plant.mechanics`` is on (Hz).
 MECHANICS_FREQUENCY = 400.0
@@ -41,11 +41,16 @@ def identify(cfg: dict[str, Any], plant) -> tuple[Dataset, FitResult]:
                                            periods=ic["excitation_periods"],
                                            floor=ic["excitation_floor"])
     data = record(plant, excitation)
-    fit = identify_inverse(data, n_operators=ic["n_operators"], method=ic["method"],
-                           solver=ic["solver"], monotone=ic["monotone"],
-                           forgetting_factor=ic["forgetting_factor"],
-                           initial_covariance=ic["initial_covariance"])
-    return data, fit
+    return data, fit_inverse(cfg, data)
+
+
+def fit_inverse(cfg: dict[str, Any], data: Dataset) -> FitResult:
+    """The paper's direct inverse fitted to ``data`` with the ``[identification]`` settings."""
+    ic = cfg["identification"]
+    return identify_inverse(data, n_operators=ic["n_operators"], method=ic["method"],
+                            solver=ic["solver"], monotone=ic["monotone"],
+                            forgetting_factor=ic["forgetting_factor"],
+                            initial_covariance=ic["initial_covariance"])
 
 
 def make_reference(cfg: dict[str, Any]) -> Signal:
