@@ -272,7 +272,8 @@ IL_NSTATE = 3
 @functools.cache
 def inverse_loop_kernel(inverse_step):
     """Controller kernel ``u = sat(H^-1[sat(r + v)])``, ``v`` a PID in output units, over an
-    open-loop inverse controller kernel (THEORY.md section 5; the loop of
+    inverse controller kernel, open loop or adaptive (it gets the measurement ``y``; a restore
+    also restores an adaptive inverse's weights) (THEORY.md section 5; the loop of
     :class:`hystcomp.control.InverseLoopController`)::
 
         e = r - y,   D = (T_f D(k-1) + K_d (e - e(k-1))) / (T_f + Ts)

@@ -214,7 +214,7 @@ class AdaptiveInverseFeedforward(_AdaptiveStopInverse):
     def _initial_state(self) -> np.ndarray:
         n = self.thresholds.size
         m = n + 2
-        er, ey, th, ph, kp, g, s, end = _ka.adaptive_layout(n)
+        _, _, th, ph, _, _, s, end = _ka.adaptive_layout(n)
         state = np.zeros(end)
         state[6] = self.hold  # frozen until the first reversal
         state[12] = 1.0  # no pending downdate
@@ -234,12 +234,12 @@ class AdaptiveInverseFeedforward(_AdaptiveStopInverse):
 
     def weights(self, state: np.ndarray | None = None) -> np.ndarray:
         """:math:`\\theta = [a, b_1..b_n, c]` (of the streaming state, or of ``state``)."""
-        st, (er, ey, th, ph, kp, g, s, end) = self._slices(state)
+        st, (_, _, th, ph, *_) = self._slices(state)
         return st[th:ph].copy()
 
     def covariance(self, state: np.ndarray | None = None) -> np.ndarray:
         """:math:`P = f (S - k k^T)`, symmetric (from the stored upper triangle)."""
-        st, (er, ey, th, ph, kp, g, s, end) = self._slices(state)
+        st, (*_, kp, g, s, end) = self._slices(state)
         m = self.thresholds.size + 2
         S = np.triu(st[s:end].reshape(m, m))
         S = S + np.triu(S, 1).T
@@ -373,7 +373,8 @@ class OutputErrorInverseFeedforward(_AdaptiveStopInverse):
 
     def _initial_state(self) -> np.ndarray:
         n = self.thresholds.size
-        er, th, ch, ps, end = _ka.output_error_layout(n)
+        layout = _ka.output_error_layout(n)
+        th, end = layout[1], layout[-1]
         state = np.zeros(end)
         state[6] = self.hold  # frozen until the first reversal
         m = self.inverse_model
@@ -385,7 +386,7 @@ class OutputErrorInverseFeedforward(_AdaptiveStopInverse):
     def slopes(self, state: np.ndarray | None = None) -> np.ndarray:
         """:math:`\\theta = [P_0, .., P_n, c]` (of the streaming state, or of ``state``)."""
         st = self._state if state is None else state
-        er, th, ch, ps, end = _ka.output_error_layout(self.thresholds.size)
+        _, th, ch, *_ = _ka.output_error_layout(self.thresholds.size)
         return st[th:ch].copy()
 
     def weights(self, state: np.ndarray | None = None) -> np.ndarray:

@@ -11,6 +11,7 @@ from .._validation import as_float
 from ..contract import Kernel
 from ..errors import ValidationError
 from ._base import CompiledController
+from .adaptive import _AdaptiveStopInverse
 from .feedforward import InverseFeedforward
 from .pid import check_limits
 
@@ -64,10 +65,13 @@ class InverseLoopController(CompiledController):
     ----------
     inverse : controller or model
         The inverse :math:`H^{-1}`: an open-loop controller (:class:`InverseFeedforward`, e.g.
-        ``InverseFeedforward.from_model(model)``, or :class:`InversionFreeFeedforward`), or an
-        inverse model (any model with ``kernel()``), which is wrapped in
-        :class:`InverseFeedforward` from its zero state. :meth:`from_model` takes the forward
-        model instead.
+        ``InverseFeedforward.from_model(model)``, or :class:`InversionFreeFeedforward`), an
+        adaptive inverse (:class:`OutputErrorInverseFeedforward`,
+        :class:`AdaptiveInverseFeedforward`: it reads the measurement, and its reference is
+        the target :math:`\mathrm{sat}(w)`, so the output-error one adapts on
+        :math:`w(k-1) - y(k-1)`, towards :math:`H \circ H^{-1}` = identity), or an inverse
+        model (any model with ``kernel()``), which is wrapped in :class:`InverseFeedforward`
+        from its zero state. :meth:`from_model` takes the forward model instead.
     kp, ki, kd : float
         :math:`K_p` (output unit per output unit), :math:`K_i` (1/s), :math:`K_d` (s). Any
         finite value (tuners may explore negative gains).
@@ -113,11 +117,14 @@ class InverseLoopController(CompiledController):
         owner = "InverseLoopController"
         if not hasattr(inverse, "tunable") and callable(getattr(inverse, "kernel", None)):
             inverse = InverseFeedforward(inverse)
-        if not (callable(getattr(inverse, "kernel", None)) and getattr(inverse, "open_loop",
-                                                                       False)):
+        if not (callable(getattr(inverse, "kernel", None)) and (
+                getattr(inverse, "open_loop", False) or isinstance(inverse,
+                                                                   _AdaptiveStopInverse))):
             raise TypeError(f"inverse of {owner} must be an open-loop controller "
-                            "(InverseFeedforward, InversionFreeFeedforward) or an inverse model "
-                            f"with kernel(); got {type(inverse).__name__}")
+                            "(InverseFeedforward, InversionFreeFeedforward), an adaptive "
+                            "inverse (OutputErrorInverseFeedforward, "
+                            "AdaptiveInverseFeedforward) or an inverse model with kernel(); "
+                            f"got {type(inverse).__name__}")
         self.inverse = inverse
         self.kp = as_float(kp, "kp", owner)
         self.ki = as_float(ki, "ki", owner)
