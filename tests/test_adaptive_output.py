@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import hystcomp as hc
-from hystcomp.control import OutputErrorInverseFeedforward
+from hystcomp.control import InverseLoopController, OutputErrorInverseFeedforward
 from hystcomp.errors import ValidationError
 from hystcomp.models import PIModel, StopPIModel
 from hystcomp.plants import PIPlant
@@ -53,7 +53,7 @@ def test_learns_a_drifted_pi_plant():
     r, start = _r(20, 8000), 6000
     fixed = _sim(PIPlant(DRIFTED), hc.InverseFeedforward(MODEL.inverse()), r, start=start)
     ff = OutputErrorInverseFeedforward(MODEL.inverse(), step_size=0.5, plant_lag=0.0,
-                                       min_swing=0.2, hold=1000)
+                                       error_filter=0.0, min_swing=0.2, hold=1000)
     res = _sim(PIPlant(DRIFTED), ff, r, start=start)
     assert res.metrics["error_rate_percent"] <= 0.1 * fixed.metrics["error_rate_percent"]
 
@@ -79,7 +79,7 @@ def test_long_run_with_constant_stretches_stays_bounded_and_invertible():
     r = reversals_and_holds(n)
     plant = PIPlant(DRIFTED, noise_rms=1e-3, seed=rng)
     ff = OutputErrorInverseFeedforward(MODEL.inverse(), step_size=0.5, min_swing=0.2,
-                                       hold=3000, dead_zone=1e-3)
+                                       hold=3000, dead_zone=1e-3, error_filter=20.0)
     res = _sim(plant, ff, r)
     assert not res.diverged
     ymeas = np.concatenate(([r[0]], res.y[:-1]))
@@ -94,7 +94,8 @@ def test_long_run_with_constant_stretches_stays_bounded_and_invertible():
 
 
 def test_inside_the_hybrid():
-    ff = OutputErrorInverseFeedforward(MODEL.inverse(), step_size=0.5, min_swing=0.2)
+    ff = OutputErrorInverseFeedforward(MODEL.inverse(), step_size=0.5, min_swing=0.2,
+                                       error_filter=0.0)
     hyb = hc.HybridController(ff, hc.PID(0.2, 0.05, 0.0, 1.0), u_min=-5.0, u_max=5.0)
     r, start = _r(20, 8000), 6000
     fixed = hc.HybridController(MODEL.inverse(), hc.PID(0.2, 0.05, 0.0, 1.0), u_min=-5.0,
@@ -108,6 +109,7 @@ def test_options_are_validated():
     inv = MODEL.inverse()
     for kw, msg in ((dict(step_size=0.0), "step_size"), (dict(step_size=2.0), "step_size"),
                     (dict(plant_lag=-1.0), "plant_lag"),
+                    (dict(error_filter=-1e-9), "error_filter"),
                     (dict(normalisation=0.0), "normalisation"),
                     (dict(dead_zone=-1e-3), "dead_zone"), (dict(min_slope=0.0), "min_slope"),
                     (dict(min_swing=0.0), "min_swing"), (dict(hold=-1), "hold"),
@@ -116,6 +118,51 @@ def test_options_are_validated():
         with pytest.raises(ValidationError, match=msg):
             OutputErrorInverseFeedforward(inv, **kw)
     # the limits from the inside
-    OutputErrorInverseFeedforward(inv, step_size=1.999, plant_lag=0.0, dead_zone=0.0, hold=0)
+    OutputErrorInverseFeedforward(inv, step_size=1.999, plant_lag=0.0, error_filter=0.0,
+                                  dead_zone=0.0, hold=0)
     with pytest.raises(TypeError, match="StopPIModel or PIModel"):
         OutputErrorInverseFeedforward(hc.MSMAActuator())
+
+
+def _inverse_loop(inverse, ki=0.05):
+    return InverseLoopController(inverse, 0.0, ki, sample_time=1.0, u_min=-5.0, u_max=5.0)
+
+
+def test_inside_the_inverse_loop_without_adaptation_equals_the_fixed_inverse():
+    inv = MODEL.inverse()
+    r = _r(3, 600)
+    fixed = _sim(PIPlant(DRIFTED), _inverse_loop(hc.InverseFeedforward(inv)), r)
+    res = _sim(PIPlant(DRIFTED), _inverse_loop(OutputErrorInverseFeedforward(inv, hold=0)), r)
+    np.testing.assert_allclose(res.u, fixed.u, atol=1e-12)
+
+
+def test_inside_the_inverse_loop_it_learns_the_drifted_plant():
+    # the adaptive inverse learns H o H^-1 = identity on the target it is given (w = r + v)
+    r, start = _r(20, 8000), 6000
+    fixed = _sim(PIPlant(DRIFTED), _inverse_loop(MODEL.inverse()), r, start=start)
+    ff = OutputErrorInverseFeedforward(MODEL.inverse(), step_size=0.5, min_swing=0.2,
+                                       error_filter=0.0)
+    res = _sim(PIPlant(DRIFTED), _inverse_loop(ff), r, start=start)
+    assert res.metrics["error_rate_percent"] <= 0.5 * fixed.metrics["error_rate_percent"]
+
+
+@pytest.mark.parametrize("tau", [0.0, 4.0])
+def test_error_filter_by_hand(tau):
+    # one stop of threshold 0 and r = 0 throughout: chi = [E_0(0), 0 - E_0(0), 1] = [0, 0, 1],
+    # so u = c and only the offset adapts. y = 0, 1, 0 counts one reversal (swing 0.5); from
+    # then on y = -0.1: e = 0.1 at every sample. With f = exp(-1/tau) (0 for tau = 0) and
+    # plant_lag = 0 (psi = chi): at call k (from 0) the filtered regressor's offset entry is
+    # 1 - f^k and the filtered error 0.1 (1 - f^(k-2)) (it starts at call 2, whose error is 0),
+    # and the step is mu ebar psibar / (delta + psibar^2).
+    mu, delta = 0.3, 1e-6
+    ff = OutputErrorInverseFeedforward(StopPIModel(1.0, [0.0], [0.0]), step_size=mu,
+                                       plant_lag=0.0, error_filter=tau, normalisation=delta,
+                                       min_swing=0.5)
+    f = 0.0 if tau == 0.0 else np.exp(-1.0 / tau)
+    assert ff.step(0.0, 0.0) == 0.0 and ff.step(0.0, 1.0) == 0.0 and ff.step(0.0, 0.0) == 0.0
+    c = 0.0
+    for k in range(3, 12):
+        psibar, ebar = 1.0 - f ** k, 0.1 * (1.0 - f ** (k - 2))
+        c += mu * ebar * psibar / (delta + psibar ** 2)
+        assert ff.step(0.0, -0.1) == pytest.approx(c, rel=1e-12)
+    assert ff.counters()["updates"] == 10 and ff.counters()["frozen"] == 1

@@ -228,17 +228,18 @@ def adaptive_replay(params, state, r, ym, applied, every, out):
 
 
 #: Length of the options vector of :func:`output_error_step`.
-OUTPUT_ERROR_NOPTIONS = 11
+OUTPUT_ERROR_NOPTIONS = 12
 #: Scalar slots before the vectors of the state of :func:`output_error_step`.
 OUTPUT_ERROR_NHEAD = 10
 
 
 @nb.njit(cache=True)
 def output_error_layout(n):
-    """Offsets of (stops of r, theta, chi, psi, end) for ``n`` thresholds (vectors of
-    ``n + 2`` after the stops)."""
+    """Offsets of (stops of r, theta, chi, psi, filtered psi, end) for ``n`` thresholds
+    (vectors of ``n + 2`` after the stops)."""
     th = OUTPUT_ERROR_NHEAD + n
-    return OUTPUT_ERROR_NHEAD, th, th + (n + 2), th + 2 * (n + 2), th + 3 * (n + 2)
+    return (OUTPUT_ERROR_NHEAD, th, th + (n + 2), th + 2 * (n + 2), th + 3 * (n + 2),
+            th + 4 * (n + 2))
 
 
 @nb.njit(cache=True)
@@ -252,45 +253,50 @@ def output_error_step(r, y, params, state):
         o[3] least cumulative slope eps   o[4] least swing of y between reversals
         o[5] hold   o[6] u_min   o[7] u_max   o[8] coefficient c of the regressor lag
         o[9], o[10] the band of y where updates are made
+        o[11] coefficient f of the low-pass of the error and the regressor (0: none)
 
     The weights are the cumulative slopes of the stop-form inverse,
     ``theta = [P_0, .., P_n, c]`` with ``P_i = a + sum_{j > i} b_j``, and the regressor of
     ``x`` is ``chi = [E_1, E_2 - E_1, .., E_n - E_{n-1}, x - E_n, 1]`` (so that
     ``chi' theta = a x + sum b_j E_j + c``). State: ``[0]`` u(k-1), ``[1]`` 1 once a command
-    was issued, ``[2]`` r(k-1), ``[3]`` the last error, ``[4..6]`` the reversal monitor (as
-    :func:`adaptive_inverse_step`), ``[7]`` updates, ``[8]`` dead-zone skips, ``[9]`` frozen
-    samples, then the stops of r (n), theta, chi, psi (m each).
+    was issued, ``[2]`` r(k-1), ``[3]`` the (filtered) error, ``[4..6]`` the reversal monitor
+    (as :func:`adaptive_inverse_step`), ``[7]`` updates, ``[8]`` dead-zone skips, ``[9]``
+    frozen samples, then the stops of r (n), theta, chi, psi, filtered psi (m each).
 
     With the measurement ``y = y(k-1)``: the monitor advances; if a command was issued, y is in
-    the band and adaptation is on, ``e = r(k-1) - y`` and unless ``|e| < o[2]``
-    ``theta += mu e psi / (o[1] + psi' psi)``, then ``P_i <- max(P_i, eps)`` (every
-    cumulative slope positive: the inverse stays invertible). Then the stops advance with r,
-    ``psi <- c psi + (1 - c) chi`` (psi approximates the response of the measured output to
-    each weight: the plant's lag applied to chi), and ``u(k) = sat(chi' theta)``.
+    the band and adaptation is on, ``e <- f e + (1 - f) (r(k-1) - y)`` and unless
+    ``|e| < o[2]`` ``theta += mu e psi_f / (o[1] + psi_f' psi_f)``, then
+    ``P_i <- max(P_i, eps)`` (every cumulative slope positive: the inverse stays invertible).
+    Then the stops advance with r, ``psi <- c psi + (1 - c) chi`` (psi approximates the
+    response of the measured output to each weight: the plant's lag applied to chi),
+    ``psi_f <- f psi_f + (1 - f) psi`` (the error's low-pass applied to the regressor too, so
+    the two stay aligned; with f = 0, psi_f is psi), and ``u(k) = sat(chi' theta)``.
     """
     thresholds, o = params[1]
     n = thresholds.size
     m = n + 2
-    er, th, ch, ps, end = output_error_layout(n)
+    er, th, ch, ps, pf, end = output_error_layout(n)
     theta = state[th:ch]
     chi = state[ch:ps]
-    psi = state[ps:end]
+    psi = state[ps:pf]
+    f = o[11]
+    psi_f = state[pf:end] if f != 0.0 else psi
     on = _excited(y, o, state)
     if state[1] != 0.0 and o[9] < y < o[10]:
         if not on:
             state[FROZEN] += 1.0
         else:
-            e = state[2] - y
+            e = f * state[3] + (1.0 - f) * (state[2] - y)
             state[3] = e
             if abs(e) < o[2]:
                 state[DEAD_ZONE] += 1.0
             else:
                 norm = o[1]
                 for i in range(m):
-                    norm += psi[i] * psi[i]
+                    norm += psi_f[i] * psi_f[i]
                 gain = o[0] * e / norm
                 for i in range(m):
-                    theta[i] += gain * psi[i]
+                    theta[i] += gain * psi_f[i]
                 for i in range(n + 1):
                     theta[i] = max(theta[i], o[3])
                 state[UPDATES] += 1.0
@@ -309,6 +315,9 @@ def output_error_step(r, y, params, state):
     for i in range(m):
         psi[i] = c * psi[i] + (1.0 - c) * chi[i]
         v += chi[i] * theta[i]
+    if f != 0.0:
+        for i in range(m):
+            psi_f[i] = f * psi_f[i] + (1.0 - f) * psi[i]
     return _command(v, o, state)
 
 

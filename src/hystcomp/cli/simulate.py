@@ -129,9 +129,12 @@ def _check_adaptive_options(adaptive: bool, adaptation: str, step_size: float | 
 
 
 def _adaptive_feedforward(loop, adaptation: str, step_size: float | None,
-                          forgetting_factor: float | None):
-    """The adaptive inverse of the loop's PI model, saturated at the plant's input range."""
-    from ..control import AdaptiveInverseFeedforward, OutputErrorInverseFeedforward
+                          forgetting_factor: float | None, open_loop: bool):
+    """The adaptive inverse of the loop's PI model, saturated at the plant's input range;
+    output-error: :data:`~hystcomp.control.OPEN_LOOP_ADAPTATION` in open loop, the class's
+    defaults in the hybrid (``step_size`` replaces the step size of either)."""
+    from ..control import (OPEN_LOOP_ADAPTATION, AdaptiveInverseFeedforward,
+                           OutputErrorInverseFeedforward)
     from ..errors import ConfigError
     from ..models import PIModel, StopPIModel
 
@@ -147,8 +150,10 @@ def _adaptive_feedforward(loop, adaptation: str, step_size: float | None,
         return AdaptiveInverseFeedforward(
             model, forgetting_factor=0.9999 if forgetting_factor is None else forgetting_factor,
             u_min=lo, u_max=hi)
-    return OutputErrorInverseFeedforward(model, step_size=0.025 if step_size is None
-                                         else step_size, u_min=lo, u_max=hi)
+    options = dict(OPEN_LOOP_ADAPTATION) if open_loop else {}
+    if step_size is not None:
+        options["step_size"] = step_size
+    return OutputErrorInverseFeedforward(model, u_min=lo, u_max=hi, **options)
 
 
 def _drifting_msma(factor: float, n_samples: int, ts: float, seed: int):
@@ -212,7 +217,9 @@ def _drifting_msma(factor: float, n_samples: int, ts: float, seed: int):
                    "AdaptiveInverseFeedforward).")
 @click.option("--step-size", default=None, type=Finite(min=0, max=2, min_open=True,
                                                       max_open=True),
-              help="Step size mu of --adaptation output-error, in (0, 2) [default: 0.025].")
+              help="Step size mu of --adaptation output-error, in (0, 2) [default: 0.025 "
+                   "for open-loop, on the unfiltered error; 0.002 for hybrid, on the error "
+                   "low-passed over 300 samples].")
 @click.option("--forgetting-factor", default=None,
               type=Finite(min=0, max=1, min_open=True),
               help="Forgetting factor of --adaptation rwls, in (0, 1] [default: 0.9999].")
@@ -264,7 +271,8 @@ def simulate(plant_name, controller_name, model_path, reference_spec, amplitude,
     d = _disturbance(disturbance, t, ts, seed)
     plant = loop.plant if drift is None else _drifting_msma(drift, t.size, ts, seed + 1)
     feedforward = (loop.feedforward if not adaptive else
-                   _adaptive_feedforward(loop, adaptation, step_size, forgetting_factor))
+                   _adaptive_feedforward(loop, adaptation, step_size, forgetting_factor,
+                                         controller_name == "open-loop"))
     prefix = f"adaptive ({adaptation}) " if adaptive else ""
     if controller_name == "open-loop":
         controller = feedforward

@@ -5,7 +5,8 @@ Every controller has ``reset()`` and a streaming ``step(reference_k, measurement
 that calls the same compiled kernel as the closed loop of :func:`hystcomp.simulate.simulate`.
 """
 
-from .adaptive import AdaptiveInverseFeedforward, OutputErrorInverseFeedforward
+from .adaptive import (OPEN_LOOP_ADAPTATION, AdaptiveInverseFeedforward,
+                       OutputErrorInverseFeedforward)
 from .feedforward import InverseFeedforward
 from .hybrid import HybridController
 from .linearized import InverseLoopController, reachable_range
@@ -14,4 +15,5 @@ from .pid import PID
 
 __all__ = ["InverseFeedforward", "AdaptiveInverseFeedforward",
            "OutputErrorInverseFeedforward", "InversionFreeFeedforward", "PID",
-           "HybridController", "InverseLoopController", "max_slope", "reachable_range"]
+           "HybridController", "InverseLoopController", "max_slope", "reachable_range",
+           "OPEN_LOOP_ADAPTATION"]

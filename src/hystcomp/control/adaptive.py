@@ -4,6 +4,7 @@ section 13)."""
 from __future__ import annotations
 
 import math
+from types import MappingProxyType
 
 import numpy as np
 
@@ -14,7 +15,12 @@ from ..errors import ShapeError, ValidationError
 from ..models import PIModel, StopPIModel
 from ._base import CompiledController
 
-__all__ = ["AdaptiveInverseFeedforward", "OutputErrorInverseFeedforward"]
+__all__ = ["AdaptiveInverseFeedforward", "OutputErrorInverseFeedforward",
+           "OPEN_LOOP_ADAPTATION"]
+
+#: Options of :class:`OutputErrorInverseFeedforward` used alone, in open loop, where the
+#: adaptation is the only feedback: a fast step on the unfiltered error.
+OPEN_LOOP_ADAPTATION = MappingProxyType({"step_size": 0.025, "error_filter": 0.0})
 
 _NAME = "AdaptiveInverseFeedforward"
 
@@ -285,14 +291,17 @@ class OutputErrorInverseFeedforward(_AdaptiveStopInverse):
 
         u(k) = \\mathrm{sat}\\bigl(\\chi(y_d)(k)^T\\theta(k)\\bigr),\\qquad
         \\theta \\leftarrow \\Pi\\Bigl(\\theta + \\mu\\,
-        \\frac{e\\,\\psi}{\\delta + \\psi^T\\psi}\\Bigr),\\qquad e = y_d(k-1) - y(k-1)
+        \\frac{\\bar e\\,\\bar\\psi}{\\delta + \\bar\\psi^T\\bar\\psi}\\Bigr),\\qquad
+        \\bar e = F[y_d - y](k-1),\\quad \\bar\\psi = F[\\psi]
 
     with the weights the cumulative slopes of the stop-form inverse,
     :math:`\\theta = [P_0, .., P_n, c]`, :math:`P_i = a + \\sum_{j>i} b_j`, the regressor
     :math:`\\chi(x) = [E_{r_1}, E_{r_2} - E_{r_1}, .., x - E_{r_n}, 1]` (so that
     :math:`\\chi^T\\theta = a x + \\sum_j b_j E_{r_j}[x] + c`), :math:`\\psi` the regressor
     passed through a first-order lag of ``plant_lag`` samples (the plant's delay from input to
-    measured output), and :math:`\\Pi` the clamp :math:`P_i \\ge \\epsilon`. This is the
+    measured output), :math:`F` a first-order low-pass of ``error_filter`` samples applied
+    alike to the error and to :math:`\\psi` (so the two stay aligned), and :math:`\\Pi` the
+    clamp :math:`P_i \\ge \\epsilon`. This is the
     filtered-x normalised LMS of adaptive inverse control (Widrow and Walach, *Adaptive
     Inverse Control*, 1996) on the stop-form inverse: the step lowers the squared error in
     the output, the quantity the error rate measures, where the direct-inverse regression of
@@ -308,11 +317,18 @@ class OutputErrorInverseFeedforward(_AdaptiveStopInverse):
     inverse_model : StopPIModel or PIModel
         The starting inverse (y -> u), e.g. ``identify_inverse(...).model``; its thresholds
         stay, its weights are the initial :math:`\\theta` (cumulative slopes clamped once).
-    step_size : float, default 0.025
-        :math:`\\mu \\in (0, 2)`: a step changes :math:`\\psi^T\\theta` by :math:`\\mu e`, so the
-        output by about :math:`\\mu e` times the plant's gain (about 2 mm/T on the MSMA).
+    step_size : float, default 0.002
+        :math:`\\mu \\in (0, 2)`: a step changes :math:`\\bar\\psi^T\\theta` by
+        :math:`\\mu \\bar e`, so the output by about :math:`\\mu \\bar e` times the plant's gain
+        (about 2 mm/T on the MSMA). The defaults of ``step_size`` and ``error_filter`` are for
+        a feedback loop (see Notes); alone, in open loop, use :data:`OPEN_LOOP_ADAPTATION`
+        (``step_size = 0.025, error_filter = 0``).
     plant_lag : float, default 15
         Time constant of the regressor's lag, in samples (0: no lag).
+    error_filter : float, default 300
+        Time constant of :math:`F`, in samples (0: none, :math:`\\bar e = e`,
+        :math:`\\bar\\psi = \\psi`). Errors faster than it (a PID's limit cycle, the transient
+        after a reversal, noise) then hardly move the weights.
     normalisation : float, default 1e-6
         :math:`\\delta > 0`, keeps the step finite for a vanishing regressor.
     dead_zone : float, default 0
@@ -327,10 +343,15 @@ class OutputErrorInverseFeedforward(_AdaptiveStopInverse):
     Notes
     -----
     The step corrects a fraction of about :math:`\\mu g` of the output error per sample (g the
-    plant's gain): at the default, a time constant of about 20 samples on the MSMA, fast
-    against a reference period. The adaptation then also acts as feedback (the offset weight
-    integrates the error), which is why it adds little to, or degrades, a hybrid with strong
-    PID gains; a step size slow against the period adapts the shape without that loop.
+    plant's gain). With :data:`OPEN_LOOP_ADAPTATION` that is a time constant of about 20
+    samples on the MSMA, fast against a reference period: the adaptation then also acts as
+    feedback (the offset weight integrates the error). Alone that is what it is for; inside
+    :class:`~hystcomp.control.HybridController` it adds a second integrator to the PID's,
+    which helps a weak PID and degrades a strong one (on the MSMA, ``python
+    examples/adaptive_drift.py 30 1 800``). The defaults (:math:`\\mu` about ten times smaller,
+    errors filtered over 300 samples) adapt only to the slow part of the error, the drift:
+    inside a hybrid they change the MSMA's error rate by a few percent either way, at weak and
+    strong gains (``examples/adaptive_drift.py``).
 
     Cost per sample O(n) (no covariance). Contract: ``tunable = ()``, ``open_loop = False``.
     The kernel is :func:`hystcomp._kernels.adaptive.output_error_step`. Inside
@@ -348,8 +369,9 @@ class OutputErrorInverseFeedforward(_AdaptiveStopInverse):
     _counter_slots = (("updates", _ka.UPDATES), ("dead_zone", _ka.DEAD_ZONE),
                       ("frozen", _ka.FROZEN))
 
-    def __init__(self, inverse_model: StopPIModel, *, step_size: float = 0.025,
-                 plant_lag: float = 15.0, normalisation: float = 1e-6, dead_zone: float = 0.0,
+    def __init__(self, inverse_model: StopPIModel, *, step_size: float = 0.002,
+                 plant_lag: float = 15.0, error_filter: float = 300.0,
+                 normalisation: float = 1e-6, dead_zone: float = 0.0,
                  min_slope: float = 1e-3, min_swing: float | None = None, hold: int = 10000,
                  u_min: float | None = None, u_max: float | None = None,
                  output_band: tuple[float, float] | None = None) -> None:
@@ -358,6 +380,7 @@ class OutputErrorInverseFeedforward(_AdaptiveStopInverse):
         self.step_size = as_float(step_size, "step_size", _OE, low=0.0, high=2.0,
                                   low_open=True, high_open=True)
         self.plant_lag = as_float(plant_lag, "plant_lag", _OE, low=0.0)
+        self.error_filter = as_float(error_filter, "error_filter", _OE, low=0.0)
         self.normalisation = as_float(normalisation, "normalisation", _OE, low=0.0,
                                       low_open=True)
         self.dead_zone = as_float(dead_zone, "dead_zone", _OE, low=0.0)
@@ -365,10 +388,11 @@ class OutputErrorInverseFeedforward(_AdaptiveStopInverse):
         (self.min_swing, self.hold, self.u_min, self.u_max,
          self.output_band) = _monitor_options(self.thresholds, min_swing, hold, u_min, u_max,
                                               output_band, _OE, least_hold=0)
-        lag = 0.0 if self.plant_lag == 0.0 else math.exp(-1.0 / self.plant_lag)
+        lag, low_pass = (0.0 if t == 0.0 else math.exp(-1.0 / t)
+                         for t in (self.plant_lag, self.error_filter))
         self._options = np.array([self.step_size, self.normalisation, self.dead_zone,
                                   self.min_slope, self.min_swing, self.hold, self.u_min,
-                                  self.u_max, lag, *self.output_band])
+                                  self.u_max, lag, *self.output_band, low_pass])
         self._start_streaming()
 
     def _initial_state(self) -> np.ndarray:
