@@ -303,3 +303,21 @@ def test_adaptive_refuses_a_model_without_pi_weights(tmp_path, capsys):
     assert main(["simulate", "--plant", "pi", "--model", str(path), "--adaptive",
                  "--duration", "0.01", "--amplitude", "1", "--out", str(tmp_path / "o")]) == 2
     assert "--adaptive needs a PI model file" in error_line(capsys)
+
+
+@pytest.mark.parametrize("open_loop, step, expected", [
+    (True, None, (0.025, 0.0)), (False, None, (0.002, 300.0)),
+    (True, 0.01, (0.01, 0.0)), (False, 0.01, (0.01, 300.0))])
+def test_adaptive_settings_follow_the_loop(open_loop, step, expected):
+    # open loop: OPEN_LOOP_ADAPTATION (fast, unfiltered); hybrid: the class's loop defaults;
+    # --step-size replaces the step size of either and keeps the filter
+    from types import SimpleNamespace
+
+    from hystcomp.cli.simulate import _adaptive_feedforward
+    from hystcomp.models import StopPIModel
+
+    loop = SimpleNamespace(role="inverse", model=StopPIModel(1.0, [0.0, 0.1], [0.5, 0.2]),
+                           model_path="m.json", input_range=(0.0, 0.7))
+    ff = _adaptive_feedforward(loop, "output-error", step, None, open_loop)
+    assert (ff.step_size, ff.error_filter) == expected
+    assert (ff.u_min, ff.u_max) == (0.0, 0.7)

@@ -28,6 +28,9 @@ from hystcomp.reproduce.outputs import MARKER, output_names
     ("[drift]\nwindow_periods = 20\n", r"drift.window_periods must be < the drift run's 20"),
     ("quick = true\n[drift]\nwindow_periods = 8\n", r"drift.window_periods must be < .* 8"),
     ("[drift]\nstep_size = 2.0\n", r"config key drift.step_size must be"),
+    ("[drift]\nhybrid_step_size = 0\n", r"config key drift.hybrid_step_size must be"),
+    ("[drift]\nerror_filter = -1\n", r"config key drift.error_filter must be"),
+    ("[drift]\nhybrid_error_filter = -1\n", r"config key drift.hybrid_error_filter must be"),
     # the extra sections' tables (hystcomp.reproduce.families / .compensators)
     ("[families]\nfoo = 1\n", r"unknown config key families.foo"),
     ("[families.quick]\nkp_levels = 3\n", r"unknown config key families.quick.kp_levels"),

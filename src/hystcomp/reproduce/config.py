@@ -131,6 +131,9 @@ RULES: dict[str, Rule] = {
     "drift.offset": _nonneg(),
     "drift.window_periods": _pos(),
     "drift.step_size": Rule(float, low=0, low_open=True, high=1.99),
+    "drift.error_filter": _nonneg(),
+    "drift.hybrid_step_size": Rule(float, low=0, low_open=True, high=1.99),
+    "drift.hybrid_error_filter": _nonneg(),
     "quick_overrides.drift_periods": _pos(),
 }
 

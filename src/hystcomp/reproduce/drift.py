@@ -8,10 +8,11 @@ one-sided sine ``offset - amplitude cos(2 pi f t)`` (a staircase of ``steps`` st
 compiled loop), and for the no-drift baseline the constant plant. Compared, all with the
 same inverse and the hand-tuned gains of ``[pid]``: the fixed inverse (the adaptive kernel
 with ``hold = 0``, i.e. :class:`~hystcomp.control.InverseFeedforward` up to round-off) and the
-adaptive
-:class:`~hystcomp.control.OutputErrorInverseFeedforward` (``step_size``), open loop and
-hybrid. Metrics over the last ``window_periods`` periods. The figure shows the adapted
-weights over the drifting open-loop run.
+adaptive :class:`~hystcomp.control.OutputErrorInverseFeedforward`, open loop (``step_size``,
+``error_filter``: fast, the adaptation is the only feedback) and hybrid
+(``hybrid_step_size``, ``hybrid_error_filter``: slow, so as not to fight the PID). Metrics
+over the last ``window_periods`` periods. The figure shows the adapted weights over the
+drifting open-loop run.
 """
 
 from __future__ import annotations
@@ -82,14 +83,16 @@ def run_drift(cfg: dict[str, Any], data, noise_seed: int) -> DriftStudy:
 
     u_min, u_max = base.input_range
 
-    def adaptive(hold: int = 10000):
-        return OutputErrorInverseFeedforward(inverse, step_size=dc["step_size"], hold=hold,
-                                             u_min=u_min, u_max=u_max)
+    def adaptive(hold: int = 10000, prefix: str = ""):
+        return OutputErrorInverseFeedforward(inverse, step_size=dc[f"{prefix}step_size"],
+                                             error_filter=dc[f"{prefix}error_filter"],
+                                             hold=hold, u_min=u_min, u_max=u_max)
 
     def controller(comp: str, loop: str):
         # the fixed inverse runs in the adaptive kernel with adaptation off (hold = 0): the
         # commands of InverseFeedforward up to round-off, and one compiled loop for both
-        ff = adaptive() if comp == "adaptive" else adaptive(hold=0)
+        prefix = "" if loop == "open loop" else "hybrid_"
+        ff = adaptive(prefix=prefix) if comp == "adaptive" else adaptive(0, prefix)
         if loop == "open loop":
             return ff
         return make_hybrid(cfg, ff, cfg["pid"]["hand_tuned"], base.input_range)
@@ -139,8 +142,10 @@ def drift_markdown(drift: DriftStudy) -> list[str]:
             lines.append(f"| {p} | {lp} | {f:.2f} % | {a:.2f} % | {a / f:.3f} |")
     lines += ["", "The adaptive inverse (`OutputErrorInverseFeedforward`) lowers the squared "
               "tracking error in the output by a normalised LMS step on the cumulative slopes "
-              "of the stop-form inverse, clamped positive (invertible throughout). Its gain "
-              "over the fixed hybrid shrinks as the feedback gets stronger.", ""]
+              "of the stop-form inverse, clamped positive (invertible throughout). In open "
+              "loop it adapts fast on the raw error; inside the hybrid slowly on the error "
+              "low-passed (`hybrid_step_size`, `hybrid_error_filter`), so that it tracks the "
+              "drift without adding a second integrator to the PID's.", ""]
     return lines
 
 
