@@ -4,7 +4,8 @@ Setup: ``MSMAActuator(seed=1)``, the identification route of the library
 (:func:`~hystcomp.experiments.identification_excitation`, :func:`~hystcomp.experiments.record`,
 :func:`~hystcomp.experiments.identify_inverse`) with ``OPERATORS`` stop operators (30, as in
 ``examples/adaptive_drift.py``); the fixed :class:`~hystcomp.control.InverseFeedforward`, the
-output-error :class:`~hystcomp.control.OutputErrorInverseFeedforward` and the RWLS
+output-error :class:`~hystcomp.control.OutputErrorInverseFeedforward` at its defaults (with
+the error filter, the costlier setting) and the RWLS
 :class:`~hystcomp.control.AdaptiveInverseFeedforward` of that inverse, alone and inside
 ``HybridController(..., PID(0.3, 200, 0))``, stepped over the same (reference, measurement)
 pairs of a recorded run. Target: adaptive <= 2x fixed per step, all measured in this run
