@@ -166,3 +166,29 @@ def test_error_filter_by_hand(tau):
         c += mu * ebar * psibar / (delta + psibar ** 2)
         assert ff.step(0.0, -0.1) == pytest.approx(c, rel=1e-12)
     assert ff.counters()["updates"] == 10 and ff.counters()["frozen"] == 1
+
+
+def test_defaults_do_not_fight_a_strong_pid_on_the_msma():
+    # issue 16: inside a hybrid with strong gains, PID(1, 800) on the MSMA, the fast unfiltered
+    # adaptation adds a second integrator and raises the error rate; the loop defaults (slow
+    # step, error low-passed over 300 samples) must stay within 1.1x of the fixed inverse.
+    # The inverse is identified from the plant's I/O (seed 1); the tracked plant has seed 2.
+    from hystcomp.control import OPEN_LOOP_ADAPTATION
+    from hystcomp.experiments import identification_excitation, identify_inverse, record
+
+    ts = 1e-4
+    ident = hc.MSMAActuator(seed=1)
+    inverse = identify_inverse(record(ident, identification_excitation(ident.input_range, ts)),
+                               n_operators=30, solver="seminormal").model
+    ref = hc.signals.one_sided_sinusoid(0.35, 2.0, ts, 4.0, offset=0.45)
+    limits = dict(u_min=0.0, u_max=0.7, output_band=(0.03, 0.82))
+
+    def rate(ff):
+        hyb = hc.HybridController(ff, hc.PID(1.0, 800.0, 0.0, ts), u_min=0.0, u_max=0.7)
+        return hc.simulate(hc.MSMAActuator(seed=2), hyb, ref, start=25000).metrics[
+            "error_rate_percent"]
+
+    fixed = rate(OutputErrorInverseFeedforward(inverse, hold=0, **limits))
+    assert rate(OutputErrorInverseFeedforward(inverse, **limits)) <= 1.1 * fixed
+    assert rate(OutputErrorInverseFeedforward(inverse, **OPEN_LOOP_ADAPTATION, **limits)) \
+        > 1.1 * fixed
