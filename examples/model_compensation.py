@@ -96,7 +96,7 @@ class PlantHysteresisInverse:
     """Open-loop inverse of the plant's own hysteresis by bisection (benchmark only).
 
     A controller in the contract (``open_loop``, no tunables) whose kernel is
-    :func:`hystcomp._kernels.models.bisection_inverse_step` over ``plant.hysteresis``; its state
+    :func:`hystcomp._kernels.models.bisection_inverse` over ``plant.hysteresis``; its state
     ``[hysteresis state, u(k-1)]`` starts from the plant's rest state.
     """
 
@@ -106,9 +106,8 @@ class PlantHysteresisInverse:
         hk = plant.hysteresis.kernel()
         lo, hi = plant.input_range
         self.n = hk.initial_state.size
-        self._kernel = Kernel(_kc.open_loop_kernel(_km.bisection_inverse_step),
-                              (np.zeros(0), (hk.step, hk.params, self.n, lo, hi,
-                                             1e-12 * (hi - lo))),
+        self._kernel = Kernel(_kc.open_loop_kernel(_km.bisection_inverse(hk.step)),
+                              (np.zeros(0), (hk.params, self.n, lo, hi, 1e-12 * (hi - lo))),
                               np.concatenate((hk.initial_state, [lo])))
 
     def kernel(self) -> Kernel:
@@ -339,9 +338,9 @@ def bouc_wen_study(quick: bool) -> dict:
         r - primed().simulate(np.interp(r, [r.min(), r.max()], [0.0, 2.0])), r)
     p = primed()
     k = p.kernel()
-    params = (k.step, k.params, k.initial_state.size, 0.0, 2.0, 1e-12)
+    params = (k.params, k.initial_state.size, 0.0, 2.0, 1e-12)
     u = np.empty(r.size)
-    _kp.simulate_kernel(_km.bisection_inverse_step, params,
+    _kp.simulate_kernel(_km.bisection_inverse(k.step), params,
                         np.concatenate((p.state, [float(prime[-1])])), r, u)
     res["oracle"] = error_rate_percent(r - p.simulate(u), r)
     return res

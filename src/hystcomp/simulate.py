@@ -261,9 +261,9 @@ def _python_run(plant, controller, lp: _Loop, u: np.ndarray, y: np.ndarray) -> i
     def ctrl_adapter(rk, yk, params, state):
         return float(ctrl_step(rk, yk))
 
-    return _kc.closed_loop_run.py_func(plant_adapter, None, None, ctrl_adapter, None, None,
-                                       lp.r, lp.d_in, lp.d_out, np.zeros(lp.r.size), lp.y0,
-                                       lp.bound, u, y)
+    return _kc.closed_loop.template(plant_adapter, ctrl_adapter)(
+        None, None, None, None, lp.r, lp.d_in, lp.d_out, np.zeros(lp.r.size), lp.y0, lp.bound,
+        u, y)
 
 
 def _engine(engine: str, plant, controller, owner: str) -> bool:

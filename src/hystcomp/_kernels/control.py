@@ -17,22 +17,24 @@ PID state (length :data:`PID_NSTATE`)::
     s[1] e(k-1)   s[2] e(k-2)
 
 Compositions are made by factories that close over the component step functions
-(:func:`open_loop_kernel`, :func:`feedforward_plus_pid`, :func:`inversion_free_kernel`), so the parameters of a composed kernel
-hold only arrays and numbers: numba types such a tuple in C when the step is called from Python
-(a step function inside the tuple would cost ~100 µs of typing per call). Each factory is
-memoised on its component, so a composition compiles once per process.
+(:func:`open_loop_kernel`, :func:`feedforward_plus_pid`, :func:`inversion_free_kernel`), so the
+parameters of a composed kernel hold only arrays and numbers: numba types such a tuple in C when
+the step is called from Python (a step function inside the tuple would cost ~100 µs of typing per
+call). Each factory is a :func:`hystcomp._kernels.compose.composition`: memoised on its
+components, and its kernel is generated as a module and cached on disk by numba, so a
+composition compiles once, not once per process.
 
 No fastmath here: the streaming step and every compiled loop must agree bitwise.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numba as nb
 import numpy as np
 
+from .compose import composition
 from .plants import saturate
 
 PID_NFIXED = 6
@@ -105,21 +107,20 @@ def playback_step(r, y, params, state):
     return signal[k]
 
 
-@functools.cache
+@composition()
 def open_loop_kernel(model_step):
     """Controller kernel ``u = model(r)`` over a model kernel; ``params = (theta, model_params)``.
 
     The measurement ``y`` is ignored (open loop); the state is the model's state.
     """
 
-    @nb.njit(cache=False)
     def open_loop_step(r, y, params, state):
         return model_step(r, params[1], state)
 
     return open_loop_step
 
 
-@functools.cache
+@composition()
 def feedforward_plus_pid(feedforward_step):
     """Controller kernel ``u = sat(ff(r, y) + u_PID(r - y))`` over a feedforward kernel.
 
@@ -130,7 +131,6 @@ def feedforward_plus_pid(feedforward_step):
     (an adaptive feedforward learns from the command the plant received); -1 for none.
     """
 
-    @nb.njit(cache=False)
     def hybrid_step(r, y, params, state):
         theta, fixed = params
         ff_params, pid_fixed, n_ff, slot = fixed
@@ -149,7 +149,7 @@ IF_NCFG = 5
 IF_NSTATE = 2
 
 
-@functools.cache
+@composition()
 def inversion_free_kernel(model_step):
     """Controller kernel of the inversion-free feedforward over a forward model kernel.
 
@@ -166,7 +166,6 @@ def inversion_free_kernel(model_step):
     clamped). ``state = [u, yhat, model state]``; the measurement ``y`` is ignored.
     """
 
-    @nb.njit(cache=False)
     def inversion_free_step(r, y, params, state):
         theta, fixed = params
         model_params, cfg = fixed
@@ -200,67 +199,105 @@ def mean_square_run(e, start):
     return acc / (e.size - start)
 
 
-# Kernels that take step *functions* as arguments cannot be found in numba's cache (it would
-# recompile and write a new cache file on every run), so they are compiled per process.
-# They release the GIL: simulate_batch runs chunks of parameter rows in threads. (numba's prange
-# cannot take the nested parameter tuples of composite plants such as MSMAActuator.)
-@nb.njit(cache=False, nogil=True)
-def closed_loop_run(plant_step, plant_params, plant_state, ctrl_step, ctrl_params, ctrl_state,
-                    r, d_in, d_out, noise, y_init, bound, u_out, y_out):
-    """The loop of :func:`hystcomp.simulate.simulate`; returns the number of samples completed.
+# The loops over a plant's and a controller's step are compositions too (one generated, disk-
+# cached loop per pair of steps); the functions below keep the signatures that take the steps
+# as arguments. The loops release the GIL: simulate_batch runs chunks of parameter rows in
+# threads. (numba's prange cannot take the nested parameter tuples of composite plants such as
+# MSMAActuator.)
+@composition(nogil=True)
+def closed_loop(plant_step, ctrl_step):
+    """The loop of :func:`hystcomp.simulate.simulate` over ``plant_step`` and ``ctrl_step``:
+    ``loop(plant_params, plant_state, ctrl_params, ctrl_state, r, d_in, d_out, noise, y_init,
+    bound, u_out, y_out)`` returns the number of samples completed.
 
     At sample k: u(k) = controller(r(k), y_meas), then
     y(k) = (plant(u(k) + d_in(k)) + noise(k)) + d_out(k), and y_meas <- y(k). Stops at the first
     non-finite u, y or |y| > bound and returns that sample's index (u_out, y_out hold it).
-    The Python engine runs this same function (``closed_loop_run.py_func``) over adapters of
+    The Python engine interprets the same loop (``closed_loop.template``) over adapters of
     ``plant.step`` / ``controller.step``.
     """
-    ym = y_init
-    for k in range(r.size):
-        u = ctrl_step(r[k], ym, ctrl_params, ctrl_state)
-        y = plant_step(u + d_in[k], plant_params, plant_state) + noise[k] + d_out[k]
-        u_out[k] = u
-        y_out[k] = y
-        if _diverged(u, y, bound):
-            return k
-        ym = y
-    return r.size
+
+    def closed_loop_run(plant_params, plant_state, ctrl_params, ctrl_state, r, d_in, d_out,
+                        noise, y_init, bound, u_out, y_out):
+        ym = y_init
+        for k in range(r.size):
+            u = ctrl_step(r[k], ym, ctrl_params, ctrl_state)
+            y = plant_step(u + d_in[k], plant_params, plant_state) + noise[k] + d_out[k]
+            u_out[k] = u
+            y_out[k] = y
+            if _diverged(u, y, bound):
+                return k
+            ym = y
+        return r.size
+
+    return closed_loop_run
 
 
-@nb.njit(cache=False)
+def closed_loop_run(plant_step, plant_params, plant_state, ctrl_step, ctrl_params, ctrl_state,
+                    r, d_in, d_out, noise, y_init, bound, u_out, y_out):
+    """:func:`closed_loop` of ``(plant_step, ctrl_step)`` on the other arguments."""
+    return closed_loop(plant_step, ctrl_step)(plant_params, plant_state, ctrl_params, ctrl_state,
+                                              r, d_in, d_out, noise, y_init, bound, u_out, y_out)
+
+
+@composition()
+def open_loop(ctrl_step):
+    """``loop(ctrl_params, ctrl_state, r, u_out)``: u_out[k] = ctrl_step(r[k], nan, ...) for
+    every k, an open-loop controller's command."""
+
+    def open_loop_run(ctrl_params, ctrl_state, r, u_out):
+        for k in range(r.size):
+            u_out[k] = ctrl_step(r[k], np.nan, ctrl_params, ctrl_state)
+
+    return open_loop_run
+
+
 def open_loop_run(ctrl_step, ctrl_params, ctrl_state, r, u_out):
-    """u_out[k] = ctrl_step(r[k], nan, ...) for every k: an open-loop controller's command."""
-    for k in range(r.size):
-        u_out[k] = ctrl_step(r[k], np.nan, ctrl_params, ctrl_state)
+    """:func:`open_loop` of ``ctrl_step`` on the other arguments."""
+    open_loop(ctrl_step)(ctrl_params, ctrl_state, r, u_out)
 
 
-@nb.njit(cache=False, nogil=True)
-def batch_run(plant_step, plant_params, plant_states, ctrl_step, ctrl_fixed, thetas,
-              ctrl_states, r, d_in, d_out, noise, y_init, bound, start, mse, n_done, u_out,
-              y_out, keep):
-    """Per row j: :func:`closed_loop_run` with controller parameters ``(thetas[j], ctrl_fixed)``.
+@composition(nogil=True)
+def batch(plant_step, ctrl_step):
+    """``loop(plant_params, plant_states, ctrl_fixed, thetas, ctrl_states, r, d_in, d_out, noise,
+    y_init, bound, start, mse, n_done, u_out, y_out, keep)``: per row j, the
+    :func:`closed_loop` with controller parameters ``(thetas[j], ctrl_fixed)``.
 
     Each row runs on its own state rows, so it equals a separate simulation bitwise; rows share
     nothing writable. ``mse[j]`` is :func:`mean_square_run` of ``r - y`` over k >= start
     (``inf`` after a divergence) and ``n_done[j]`` the samples completed. With ``keep`` the
     signals go to rows of ``u_out`` / ``y_out``; otherwise those are (1, N) scratch arrays.
     """
-    n = r.size
-    for j in range(thetas.shape[0]):
-        row = j if keep else 0
-        u = u_out[row]
-        y = y_out[row]
-        done = closed_loop_run(plant_step, plant_params, plant_states[j], ctrl_step,
-                               (thetas[j], ctrl_fixed), ctrl_states[j], r, d_in, d_out, noise,
-                               y_init, bound, u, y)
-        n_done[j] = done
-        if done == n:
-            e = np.empty(n)
-            for k in range(n):
-                e[k] = r[k] - y[k]
-            mse[j] = mean_square_run(e, start)
-        else:
-            mse[j] = np.inf
+    loop = closed_loop(plant_step, ctrl_step)
+
+    def batch_run(plant_params, plant_states, ctrl_fixed, thetas, ctrl_states, r, d_in, d_out,
+                  noise, y_init, bound, start, mse, n_done, u_out, y_out, keep):
+        n = r.size
+        for j in range(thetas.shape[0]):
+            row = j if keep else 0
+            u = u_out[row]
+            y = y_out[row]
+            done = loop(plant_params, plant_states[j], (thetas[j], ctrl_fixed), ctrl_states[j],
+                        r, d_in, d_out, noise, y_init, bound, u, y)
+            n_done[j] = done
+            if done == n:
+                e = np.empty(n)
+                for k in range(n):
+                    e[k] = r[k] - y[k]
+                mse[j] = mean_square_run(e, start)
+            else:
+                mse[j] = np.inf
+
+    return batch_run
+
+
+def batch_run(plant_step, plant_params, plant_states, ctrl_step, ctrl_fixed, thetas,
+              ctrl_states, r, d_in, d_out, noise, y_init, bound, start, mse, n_done, u_out,
+              y_out, keep):
+    """:func:`batch` of ``(plant_step, ctrl_step)`` on the other arguments."""
+    batch(plant_step, ctrl_step)(plant_params, plant_states, ctrl_fixed, thetas, ctrl_states, r,
+                                 d_in, d_out, noise, y_init, bound, start, mse, n_done, u_out,
+                                 y_out, keep)
 
 
 #: Layout of the ``cfg`` vector of :func:`inverse_loop_kernel`.
@@ -269,7 +306,7 @@ IL_NCFG = 6
 IL_NSTATE = 3
 
 
-@functools.cache
+@composition()
 def inverse_loop_kernel(inverse_step):
     """Controller kernel ``u = sat(H^-1[sat(r + v)])``, ``v`` a PID in output units, over an
     open-loop inverse controller kernel (THEORY.md section 5; the loop of
@@ -291,7 +328,6 @@ def inverse_loop_kernel(inverse_step):
     inverse state (n)]``.
     """
 
-    @nb.njit(cache=False)
     def inverse_loop_step(r, y, params, state):
         theta, fixed = params
         inv_params, cfg, n = fixed

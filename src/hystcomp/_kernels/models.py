@@ -15,6 +15,7 @@ import numba as nb
 import numpy as np
 
 from .operators import play_sum_step, play_value
+from .compose import composition
 from .plants import saturate
 
 
@@ -110,59 +111,70 @@ def kp_model_step(u, params, state):
 
 
 # -- monotone bisection inverse (section 11) ---------------------------------------------------
-@nb.njit(cache=False)
-def _trial(forward, fparams, state, scratch, u):
-    """The forward output at ``u`` from ``state`` without committing it (works on ``scratch``)."""
-    scratch[:] = state
-    return forward(u, fparams, scratch)
+@composition()
+def _trial(forward):
+    """``trial(fparams, state, scratch, u)``: the output of ``forward`` at ``u`` from ``state``
+    without committing it (works on ``scratch``)."""
+
+    def trial(fparams, state, scratch, u):
+        scratch[:] = state
+        return forward(u, fparams, scratch)
+
+    return trial
 
 
-@nb.njit(cache=False)
-def bisection_inverse_step(y, params, state):
-    """u with forward(u) = y by bisection on the nondecreasing one-step map, then commit.
+@composition()
+def bisection_inverse(forward):
+    """Model kernel of the inverse of ``forward`` by bisection on its nondecreasing one-step map.
 
-    ``params = (forward, forward_params, n, low, high, tol)``; ``state = [forward state (n),
-    u(k-1)]``. An unreachable y is first clipped to [forward(low), forward(high)] from the frozen
-    state. With f(u) = forward(u) - y: if f(u(k-1)) < 0 the smallest u in (u(k-1), high] with
-    f(u) >= 0, if f(u(k-1)) > 0 the largest u in [low, u(k-1)) with f(u) <= 0, else u(k-1): the
-    least motion on flat parts (also for a clipped target: the input stops where the output
-    reaches its limit instead of running on to the end of the range).
-    The bracket shrinks to ``tol`` (or to adjacent floats); the forward state is then advanced once with the solution.
+    ``step(y, params, state) -> u`` with ``params = (forward_params, n, low, high, tol)`` and
+    ``state = [forward state (n), u(k-1)]``. An unreachable y is first clipped to
+    [forward(low), forward(high)] from the frozen state. With f(u) = forward(u) - y: if
+    f(u(k-1)) < 0 the smallest u in (u(k-1), high] with f(u) >= 0, if f(u(k-1)) > 0 the
+    largest u in [low, u(k-1)) with f(u) <= 0, else u(k-1): the least motion on flat parts
+    (also for a clipped target: the input stops where the output reaches its limit instead of
+    running on to the end of the range). The bracket shrinks to ``tol`` (or to adjacent
+    floats); the forward state is then advanced once with the solution.
     """
-    forward, fparams, n, low, high, tol = params
-    s = state[:n]
-    scratch = np.empty(n)
-    u_prev = state[n]
-    y = min(max(y, _trial(forward, fparams, s, scratch, low)),
-            _trial(forward, fparams, s, scratch, high))
-    f0 = _trial(forward, fparams, s, scratch, u_prev) - y
-    if f0 < 0.0:
-        lo, hi = u_prev, high
-        while hi - lo > tol:
-            mid = 0.5 * (lo + hi)
-            if not lo < mid < hi:
-                break
-            if _trial(forward, fparams, s, scratch, mid) - y >= 0.0:
-                hi = mid
-            else:
-                lo = mid
-        u = hi
-    elif f0 > 0.0:
-        lo, hi = low, u_prev
-        while hi - lo > tol:
-            mid = 0.5 * (lo + hi)
-            if not lo < mid < hi:
-                break
-            if _trial(forward, fparams, s, scratch, mid) - y <= 0.0:
-                lo = mid
-            else:
-                hi = mid
-        u = lo
-    else:
-        u = u_prev
-    forward(u, fparams, s)
-    state[n] = u
-    return u
+    trial = _trial(forward)
+
+    def bisection_inverse_step(y, params, state):
+        fparams, n, low, high, tol = params
+        s = state[:n]
+        scratch = np.empty(n)
+        u_prev = state[n]
+        y = min(max(y, trial(fparams, s, scratch, low)),
+                trial(fparams, s, scratch, high))
+        f0 = trial(fparams, s, scratch, u_prev) - y
+        if f0 < 0.0:
+            lo, hi = u_prev, high
+            while hi - lo > tol:
+                mid = 0.5 * (lo + hi)
+                if not lo < mid < hi:
+                    break
+                if trial(fparams, s, scratch, mid) - y >= 0.0:
+                    hi = mid
+                else:
+                    lo = mid
+            u = hi
+        elif f0 > 0.0:
+            lo, hi = low, u_prev
+            while hi - lo > tol:
+                mid = 0.5 * (lo + hi)
+                if not lo < mid < hi:
+                    break
+                if trial(fparams, s, scratch, mid) - y <= 0.0:
+                    lo = mid
+                else:
+                    hi = mid
+            u = lo
+        else:
+            u = u_prev
+        forward(u, fparams, s)
+        state[n] = u
+        return u
+
+    return bisection_inverse_step
 
 
 # -- regressors of the Preisach fit -------------------------------------------------------------

@@ -7,33 +7,31 @@ internal state, so nothing in :mod:`hystcomp.control` uses it.
 
 from __future__ import annotations
 
-import functools
-
-import numba as nb
 import numpy as np
 
-from .models import bisection_inverse_step
+from .compose import composition
+from .models import bisection_inverse
 
 
-@functools.cache
+@composition()
 def oracle_plant(plant_step, hysteresis_step):
     """Plant kernel v -> u = H^-1[v] from the plant's hysteresis state -> plant -> y.
 
     ``params = (plant_params, hysteresis_params, n, m, low, high, tol)`` with ``n`` the size of
     the hysteresis state (the first ``n`` entries of the plant's state, as in
     :func:`hystcomp._kernels.plants.hammerstein`) and ``m`` the size of the plant's state;
-    ``state = [plant state (m), u(k-1)]``. The bisection (:func:`bisection_inverse_step`) works
+    ``state = [plant state (m), u(k-1)]``. The bisection (:func:`bisection_inverse`) works
     on a copy of the hysteresis state, so only the plant step advances the plant. Memoised per
-    pair of kernels.
+    pair of kernels and disk-cached.
     """
+    inverse_step = bisection_inverse(hysteresis_step)
 
-    @nb.njit(cache=False)
     def oracle_step(v, params, state):
         plant_params, hyst_params, n, m, low, high, tol = params
         copy = np.empty(n + 1)
         copy[:n] = state[:n]
         copy[n] = state[m]
-        u = bisection_inverse_step(v, (hysteresis_step, hyst_params, n, low, high, tol), copy)
+        u = inverse_step(v, (hyst_params, n, low, high, tol), copy)
         state[m] = u
         return plant_step(u, plant_params, state[:m])
 

@@ -8,22 +8,28 @@ caller, so the batch driver, single steps and other compiled loops all agree bit
 
 from __future__ import annotations
 
-import functools
-
 import numba as nb
 import numpy as np
 
+from .compose import composition
 from .operators import FASTMATH
 
 
-# Functions that take a step *function* as an argument are not cached: numba cannot look such
-# signatures up in its cache, so ``cache=True`` would recompile anyway and add a new cache file
-# on every run. The step kernels themselves are cached.
-@nb.njit(cache=False)
+@composition()
+def simulate_loop(step):
+    """``loop(params, state, u, y)``: y[k] = step(u[k], params, state) for every k; ``state``
+    is updated in place (a :func:`hystcomp._kernels.compose.composition`, disk-cached)."""
+
+    def simulate_run(params, state, u, y):
+        for k in range(u.size):
+            y[k] = step(u[k], params, state)
+
+    return simulate_run
+
+
 def simulate_kernel(step, params, state, u, y):
-    """y[k] = step(u[k], params, state) for every k; ``state`` is updated in place."""
-    for k in range(u.size):
-        y[k] = step(u[k], params, state)
+    """:func:`simulate_loop` of ``step`` on the other arguments."""
+    simulate_loop(step)(params, state, u, y)
 
 
 @nb.njit(cache=True, inline="always")
@@ -129,15 +135,14 @@ def bouc_wen_step(u, params, state):
     return d * u - h
 
 
-@functools.cache
+@composition()
 def saturated(inner_step):
     """Plant kernel ``u -> saturate -> inner kernel -> y``; ``params = (low, high, inner_params)``.
 
     Used to make a plant of a model (its ``step(x, params, state)`` has the plant signature);
-    memoised, so it compiles once per inner kernel and process.
+    memoised and disk-cached, so it compiles once per inner kernel.
     """
 
-    @nb.njit(cache=False)
     def saturated_step(u, params, state):
         low, high, inner_params = params
         return inner_step(saturate(u, low, high), inner_params, state)
@@ -185,17 +190,16 @@ def _lti_general(v, a, b, c, d, s, o):
     return y
 
 
-@functools.cache
+@composition()
 def hammerstein(inner_step):
     """Plant kernel u -> saturate -> input LTI -> inner static plant -> output LTI -> y.
 
     ``params = (low, high, inner_params, n_inner, a1, b1, c1, d1, a2, b2, c2, d2)``;
     ``state = [inner state (n_inner), input LTI state, output LTI state]``. The inner kernel is
     closed over (not passed in ``params``), so a single step from Python costs no typing of a
-    function value; memoised, so it compiles once per inner kernel and process.
+    function value; memoised and disk-cached, so it compiles once per inner kernel.
     """
 
-    @nb.njit(cache=False)
     def hammerstein_step(u, params, state):
         low, high, inner_params, n_inner, a1, b1, c1, d1, a2, b2, c2, d2 = params
         v = lti_step(saturate(u, low, high), a1, b1, c1, d1, state, n_inner)

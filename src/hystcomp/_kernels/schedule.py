@@ -12,19 +12,16 @@ shared by every set (the parameters change, the memory of the hysteresis stays).
 
 from __future__ import annotations
 
-import functools
-
-import numba as nb
+from .compose import composition
 
 #: Entries of the state before the inner kernel's state.
 SCHEDULE_NSTATE = 2
 
 
-@functools.cache
+@composition()
 def scheduled(inner_step):
     """The plant kernel that runs ``inner_step`` with the parameter set due at each sample."""
 
-    @nb.njit(cache=False)
     def scheduled_step(u, params, state):
         starts, sets = params
         k = state[0]

@@ -59,7 +59,7 @@ class BisectionInverse(KernelModel):
     Notes
     -----
     State: ``[forward state, u(k-1)]``; :meth:`state_for` builds it from a forward state.
-    Kernel: :func:`hystcomp._kernels.models.bisection_inverse_step`, about
+    Kernel: :func:`hystcomp._kernels.models.bisection_inverse` over the forward's, about
     :math:`\\log_2(\\text{range}/\\text{tol})` forward evaluations per sample.
     """
 
@@ -78,8 +78,8 @@ class BisectionInverse(KernelModel):
         self.input_unit = forward.output_unit
         self.output_unit = forward.input_unit
         fk = forward.kernel()
-        params = (fk.step, fk.params, fk.initial_state.size, low, high, self.tolerance)
-        self._kernel = Kernel(_k.bisection_inverse_step, params,
+        params = (fk.params, fk.initial_state.size, low, high, self.tolerance)
+        self._kernel = Kernel(_k.bisection_inverse(fk.step), params,
                               self.state_for(forward, fk.initial_state, None))
 
     @staticmethod
