@@ -1,6 +1,6 @@
-"""Controller and model kernels are read from numba's on-disk cache by a second process; the
-closed-loop kernels that take step functions, and the compositions that close over them, are
-(necessarily) compiled per process."""
+"""Controller and model kernels are read from numba's on-disk cache by a second process (the
+compositions over them and the loops over a plant's and a controller's step: see
+test_kernel_compose.py)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,6 @@ from hystcomp._kernels import operators as ko
 # compiled entry of its own to load: its cache flag is checked, its cache hits are not
 CACHED = ("pid_step", "playback_step", "_diverged", "mean_square_run")
 CACHED_MODELS = ("play_model_step", "stop_model_step")
-PER_PROCESS = ("closed_loop_run", "batch_run", "open_loop_run")
 
 _SCRIPT = """
 import json
@@ -46,8 +45,6 @@ def test_cache_flags():
     for module, names in ((kc, CACHED + ("pid_core",)), (ko, CACHED_MODELS)):
         for name in names:
             assert getattr(module, name)._cache.__class__.__name__ == "FunctionCache", name
-    for name in PER_PROCESS:
-        assert getattr(kc, name)._cache.__class__.__name__ == "NullCache", name
 
 
 def test_second_process_loads_controller_kernels_from_cache():

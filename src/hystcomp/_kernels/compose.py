@@ -174,15 +174,24 @@ def module_source(template: types.FunctionType, paths: dict[str, tuple[str, str]
     return "\n".join(lines)
 
 
+def generated_module(template: types.FunctionType, paths: dict[str, tuple[str, str]],
+                     options: dict) -> tuple[str, str]:
+    """(name, source) of the generated module of ``template``: the name is the function's
+    name and a hash of the source (:func:`module_source`), of :func:`library_digest` and of
+    the source of each component's module outside this package. Raises OSError when a
+    component's module cannot be read."""
+    source = module_source(template, paths, options)
+    h = hashlib.sha256(source.encode())
+    h.update(library_digest().encode())
+    for mod, _ in sorted(set(paths.values())):
+        h.update(_component_source(mod))
+    return f"{MODULE_PREFIX}{template.__name__}_{h.hexdigest()[:20]}", source
+
+
 def _generate(template, paths, options):
     """Write (if needed) and import the generated module; its function, or None on failure."""
     try:
-        source = module_source(template, paths, options)
-        h = hashlib.sha256(source.encode())
-        h.update(library_digest().encode())
-        for mod, _ in sorted(set(paths.values())):
-            h.update(_component_source(mod))
-        modname = f"{MODULE_PREFIX}{template.__name__}_{h.hexdigest()[:20]}"
+        modname, source = generated_module(template, paths, options)
         module = sys.modules.get(modname) or _load(cache_folder(), modname, source)
     except (OSError, ImportError, RuntimeError):
         # no folder to write in, an unreadable component module, or numba without a cache
