@@ -31,6 +31,10 @@ h = HybridController(StopPIModel(1.0, [0.0, 0.1], [0.1, 0.1]), PID(0.3, 200.0, 0
 h.step(0.1, 0.0)
 PID(1.0, 1.0, 0.0, 1e-3).step(0.1, 0.0)
 InverseFeedforward(PIModel(1.0, [0.0], [0.1])).step(0.1)
+# the model kernels themselves (the compositions above load from the cache without them)
+for m in (PIModel(1.0, [0.0], [0.1]), StopPIModel(1.0, [0.0, 0.1], [0.1, 0.1])):
+    mk = m.kernel()
+    mk.step(0.1, mk.params, mk.fresh_state())
 k = playback(np.ones(2))
 k.step(0.0, 0.0, k.params, k.fresh_state())
 kc._diverged(0.0, 0.0, 1.0)
