@@ -31,8 +31,10 @@ _SCRIPT = """
 import json, sys, warnings
 import numpy as np
 import numba.core.event as ev
-warnings.filterwarnings("error", message="Cannot cache")
+from numba.core.errors import NumbaExperimentalFeatureWarning
 from hystcomp._kernels import compose
+warnings.filterwarnings("error", message="Cannot cache")
+warnings.filterwarnings("error", category=NumbaExperimentalFeatureWarning)
 compiled = []
 class Listener(ev.Listener):
     def on_start(self, event):

@@ -62,8 +62,9 @@ def test_docstring_examples(name):
 
 
 def test_only_numbas_first_class_function_notice_is_filtered():
-    """Compiling a composed kernel makes numba warn that first-class function types are
-    experimental; hystcomp filters that one message (nothing a user can act on) and no other."""
+    """A kernel taking a step function as an argument makes numba warn that first-class
+    function types are experimental; hystcomp filters that one message (nothing a user can act
+    on) and no other."""
     code = ("import warnings, hystcomp._kernels\n"
             "from numba.core.errors import NumbaExperimentalFeatureWarning as W\n"
             "warnings.warn('First-class function type feature is experimental', W)\n"

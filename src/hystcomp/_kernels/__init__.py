@@ -5,9 +5,11 @@ call these kernels; a streaming ``step`` calls the same ``*_run`` kernel as the 
 one-sample input, so streaming, batch and chunked evaluation are bitwise identical.
 
 Composed kernels (a controller around a model's step, a loop around a plant's and a
-controller's step) take numba's first-class function types, which numba flags as experimental
-each time it compiles one. The warning says nothing a user could act on, so it is filtered here,
-for that message only.
+controller's step) close over their component steps and are generated as modules that numba
+caches on disk (:mod:`hystcomp._kernels.compose`). A kernel that took a step function as an
+argument would use numba's first-class function types, which numba flags as experimental each
+time it compiles one; none of this package's kernels does any more, but the message says nothing
+a user could act on, so it stays filtered here, for that message only.
 """
 
 import warnings
