@@ -12,13 +12,14 @@ plant and its exact inverse as feedforward, the open-loop error is therefore at 
 
 One loop, two engines
 ---------------------
-The loop is one function, :func:`hystcomp._kernels.control.closed_loop_run`, over a plant kernel
-and a controller kernel (:mod:`hystcomp.contract`); it does not know which controller it runs.
+The loop is one function, :func:`hystcomp._kernels.control.closed_loop`, over a plant kernel
+and a controller kernel (:mod:`hystcomp.contract`); it does not know which controller it runs
+(compiled once per pair of kernels and cached on disk).
 A plant and a controller that both offer ``kernel()`` run it compiled; the controller's kernel
 is specialised to the known reference (:func:`hystcomp.contract.loop_kernel`: an open-loop
 feedforward is precomputed once and replayed). Any other plant (``reset()``, ``step(u) -> y``)
 or controller (``reset()``, ``step(r_k, y_k) -> u_k``) runs the same function interpreted
-(``engine="python"``), over adapters of their ``step`` methods. Both engines give bitwise the
+(``engine="python"``, ``closed_loop.template``), over adapters of their ``step`` methods. Both engines give bitwise the
 same result for built-in objects.
 
 Sample time
