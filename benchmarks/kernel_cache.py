@@ -103,7 +103,7 @@ def main() -> None:
         cases.append(("reproduce study", ["reproduce"]))
     labels = ["cold"] + [f"warm {i + 1}" for i in range(args.warm_runs)]
     print(f"{'process':28s}" + "".join(f"{lab:>26s}" for lab in labels))
-    print(f"{'':28s}" + "".join(f"{'wall s  compile s  n':>26s}" for _ in labels))
+    print(f"{'':28s}" + f"{'wall s':>10s}{'compile s':>10s}{'n':>6s}" * len(labels))
     with tempfile.TemporaryDirectory() as cache:
         runs = {label: [] for label in labels}
         for label in labels:  # the route's processes in order, then again on the warm cache
