@@ -23,9 +23,9 @@ from ._plants_for_tests import demo_model
 
 SRC = str(Path(compose.__file__).parents[2])
 
-# One process: a hybrid controller over a PI inverse (open-loop and hybrid compositions), a
-# bisection inverse of a KP model (the bisection and its trial step), their closed loop over a
-# PI plant and the batch loop; prints the compositions compiled in this process (numba's
+# One process: the batch loop of a hybrid controller over a PI inverse on a PI plant (the
+# open-loop and hybrid compositions, the closed loop and the batch loop) and a bisection
+# inverse of a KP model (the bisection, its trial step and the model's run loop); prints the compositions compiled in this process (numba's
 # compile events of functions in generated modules), the rows' MSE and the generated files.
 _SCRIPT = """
 import json, sys, warnings
@@ -46,19 +46,18 @@ class Listener(ev.Listener):
 ev.register("numba:compile", Listener())
 sys.path.insert(0, %r)
 from _plants_for_tests import StaticPIPlant, demo_model
-from hystcomp.control import PID, HybridController, InverseFeedforward
+from hystcomp.control import PID, HybridController
 from hystcomp.models import KPModel, hysteron_grid
-from hystcomp.simulate import simulate, simulate_batch
+from hystcomp.simulate import simulate_batch
 r = 0.2 + 0.15 * np.sin(np.linspace(0.0, 12.0, 400))
 h = HybridController(demo_model().inverse().to_stop(), PID(0.4, 60.0, 0.0, 1e-3))
 batch = simulate_batch(StaticPIPlant(), h, r, [[0.4, 60.0, 0.0], [0.2, 30.0, 0.0]])
 a, b, h = hysteron_grid((0.0, 1.0), 6)
 kp = KPModel(a, b, np.full(a.size, 0.05), h, (0.0, 1.0), linear=0.1)
 u = kp.inverse()(0.2 + 0.1 * np.sin(np.linspace(0.0, 6.0, 50)))
-res = simulate(StaticPIPlant(), InverseFeedforward(demo_model().inverse()), r, sample_time=1e-3)
 folder = compose.cache_folder()
 print(json.dumps({"compiled": compiled, "mse": list(batch.mse), "u": list(u),
-                  "y": list(res.y), "files": sorted(p.name for p in folder.glob("*.py")),
+                  "files": sorted(p.name for p in folder.glob("*.py")),
                   "index": len(list(compose.Path(compose.nb.config.CACHE_DIR).rglob("*.nbi")))}))
 """ % str(Path(__file__).parent)
 
@@ -86,7 +85,7 @@ def test_later_processes_load_the_generated_compositions_from_the_cache(tmp_path
     assert {"open", "hybrid", "closed", "batch", "bisection", "trial", "simulate"} <= names
     for run in first:
         assert run["files"] == later["files"]
-        for key in ("mse", "u", "y"):
+        for key in ("mse", "u"):
             assert run[key] == later[key]
 
 
