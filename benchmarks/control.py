@@ -6,8 +6,9 @@ inverse fitted to it (:func:`hystcomp.experiments.identify_inverse`). Hybrid con
 ``sat(PI^-1[yd] + PID(0.3, 200, 0))`` on ``[0, 0.7]`` T, Ts = 1e-4 s.
 
 1. µs per streaming step from Python, target <= 3 µs: ``HybridController.step`` (checked) and
-   ``step_unchecked``, and the 2000-operator inverse model alone through its kernel (the
-   documented fast path) and through the checked ``model.step(x, state)``; against the hybrid
+   ``step_unchecked``, and the 2000-operator inverse model alone: its streaming object
+   (``inverse.stream()``: checked ``step(x)`` and ``step_unchecked(x)``), its kernel (the
+   contract fast path) and the checked functional ``model.step(x, state)``; against the hybrid
    step written with numpy per sample.
 2. Particle-samples per second of the batched closed loop ``simulate_batch`` against the plant's
    own batch ``simulate`` (the cost floor per sample; target: within 1.5x) and against a
@@ -101,6 +102,20 @@ def bench_streaming(plant, inverse, hybrid, n_steps: int = 20000) -> None:
         for rk in ref:
             fast(rk, params, s)
 
+    stream_obj = inverse.stream()
+
+    def model_stream():
+        stream_obj.reset()
+        step = stream_obj.step
+        for rk in ref:
+            step(rk)
+
+    def model_stream_unchecked():
+        stream_obj.reset()
+        step = stream_obj.step_unchecked
+        for rk in ref:
+            step(rk)
+
     def cpu(fn, steps):
         return median_time(fn, REPEATS, clock=time.process_time) / steps * 1e6
 
@@ -109,6 +124,8 @@ def bench_streaming(plant, inverse, hybrid, n_steps: int = 20000) -> None:
     t_kernel = cpu(model_kernel, n_steps)
     t_kernel_fast = cpu(model_fast, n_steps)
     t_model = cpu(model_checked, n_steps // 10)
+    t_stream = cpu(model_stream, n_steps)
+    t_stream_unchecked = cpu(model_stream_unchecked, n_steps)
     outputs = inverse.initial_state().outputs
     t_copy = cpu(lambda: [outputs.copy() for _ in range(n_steps // 10)], n_steps // 10)
     t_np = cpu(numpy_stream, n_steps // 10)
@@ -119,11 +136,15 @@ def bench_streaming(plant, inverse, hybrid, n_steps: int = 20000) -> None:
     print(f"  {t_unchecked:8.2f} µs/step   step_unchecked (no input checks; target <= 3 µs)")
     print(f"  {t_np:8.2f} µs/step   numpy per-step baseline  -> {t_np / t_fast:.1f}x faster")
     print(f"streaming the {inverse.n_operators}-operator inverse model alone:")
-    print(f"  {t_kernel:8.2f} µs/step   its kernel, kernel.step(x, params, state)")
-    print(f"  {t_kernel_fast:8.2f} µs/step   kernel.fast_step() (the documented unchecked fast "
-          "path; target <= 3 µs)")
-    print(f"  {t_model:8.2f} µs/step   checked model.step(x, state) (returns a new state; "
+    print(f"  {t_stream:8.2f} µs/step   inverse.stream().step(x) (checked, state inside; "
           "target <= 3 µs)")
+    print(f"  {t_stream_unchecked:8.2f} µs/step   inverse.stream().step_unchecked(x) (the "
+          "streaming object's fast path)")
+    print(f"  {t_kernel:8.2f} µs/step   its kernel, kernel.step(x, params, state)")
+    print(f"  {t_kernel_fast:8.2f} µs/step   kernel.fast_step() (the contract's unchecked fast "
+          "path)")
+    print(f"  {t_model:8.2f} µs/step   checked model.step(x, state) (functional: returns a "
+          "new state)")
     print(f"  {t_copy:8.2f} µs        of which the copy of the {outputs.size} operator states "
           "(the old state stays valid)")
 

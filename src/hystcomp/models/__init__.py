@@ -7,7 +7,8 @@ from .modified_pi import DeadZoneSuperposition, ModifiedPIInverse, ModifiedPIMod
 from .pi import PIModel
 from .preisach import KPModel, PreisachModel, hysteron_grid
 from .stop_pi import StopPIModel
+from .stream import ModelStream
 
 __all__ = ["PIModel", "StopPIModel", "DeadZoneSuperposition", "ModifiedPIModel",
            "ModifiedPIInverse", "GeneralizedPIModel", "GeneralizedPIInverse", "tanh_envelope",
-           "KPModel", "PreisachModel", "hysteron_grid", "BisectionInverse"]
+           "KPModel", "PreisachModel", "hysteron_grid", "BisectionInverse", "ModelStream"]

@@ -14,6 +14,7 @@ from ..contract import Kernel
 from ..errors import DataFileError
 from ..model_io import RESERVED_KEYS, number_field, number_list, str_field
 from ..operators import StreamingEvaluator
+from .stream import ModelStream
 
 
 def linear_weight_property(doc: str) -> property:
@@ -21,7 +22,18 @@ def linear_weight_property(doc: str) -> property:
     return property(lambda self: self._linear, doc=doc)
 
 
-class OperatorSuperposition(StreamingEvaluator):
+class KernelStreaming:
+    """``stream()`` of every model with a kernel: a :class:`ModelStream` over it."""
+
+    def stream(self, state=None) -> ModelStream:
+        """A :class:`~hystcomp.models.ModelStream` of this model from ``state`` (this model's
+        state format, its rest state by default): ``step(x) -> y`` with the state kept
+        inside, checked, and ``step_unchecked(x)``, the real-time fast path; both run
+        :meth:`kernel` and equal ``model(x)`` bitwise."""
+        return ModelStream(self, state)
+
+
+class OperatorSuperposition(KernelStreaming, StreamingEvaluator):
     """Common part of ``linear*x + sum_i w_i O_{r_i}[x] + offset`` models (O = play or stop).
 
     Subclasses set ``_family = (operator bank class, model kernel)``.
@@ -147,7 +159,7 @@ def frozen(arr: np.ndarray) -> np.ndarray:
     return arr
 
 
-class KernelModel(StreamingEvaluator):
+class KernelModel(KernelStreaming, StreamingEvaluator):
     """A model evaluated by one compiled step kernel (:class:`hystcomp.contract.Kernel`).
 
     Subclasses build ``self._kernel`` (a :class:`~hystcomp.contract.Kernel`) at the end of
@@ -183,6 +195,11 @@ class KernelModel(StreamingEvaluator):
             return self.initial_state()
         return as_state_vector(state, self.n_state, "state", type(self).__name__,
                                check_finite=check_finite)
+
+    @staticmethod
+    def _unflat_state(flat: np.ndarray) -> np.ndarray:
+        """This model's state (a copy) of a kernel state: the flat state itself."""
+        return flat.copy()
 
     def _run(self, xs: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         y = np.empty(xs.size)

@@ -80,6 +80,10 @@ class PIModel(OperatorSuperposition):
     def _flat_state(z: np.ndarray) -> np.ndarray:
         return np.concatenate((z, np.zeros(2)))
 
+    def _unflat_state(self, flat: np.ndarray) -> np.ndarray:
+        """The play state (a copy) of a kernel state (:meth:`_flat_state`'s inverse)."""
+        return flat[:self.n_operators].copy()
+
     def _run(self, xs: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         y = np.empty(xs.size)
         _k.play_sum_run(xs, self.thresholds, self.weights, self.p0, self.offset, z, y)

@@ -68,6 +68,11 @@ class StopPIModel(OperatorSuperposition):
     def _flat_state(s: StopState) -> np.ndarray:
         return np.concatenate((s.outputs, [s.last_input, 0.0, 0.0, 0.0]))
 
+    def _unflat_state(self, flat: np.ndarray) -> StopState:
+        """The stop state (a copy) of a kernel state (:meth:`_flat_state`'s inverse)."""
+        n = self.n_operators
+        return StopState(float(flat[n]), flat[:n].copy())
+
     def _run(self, xs: np.ndarray, s: StopState) -> tuple[np.ndarray, StopState]:
         e = s.outputs  # a private copy
         y = np.empty(xs.size)
