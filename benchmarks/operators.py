@@ -1,4 +1,5 @@
-"""Operator-bank throughput: compiled kernels vs a numpy per-time-step loop, and step() latency.
+"""Operator-bank throughput: compiled kernels vs a numpy per-time-step loop, and step() latency
+(the functional ``step(x, state)`` and the streaming object ``model.stream()``).
 
 Run: ``python benchmarks/operators.py [--operators 2000] [--samples 100000]``
 """
@@ -71,6 +72,16 @@ def main() -> None:
         for k in range(m):
             _, state = obj.step(x[k % T], state)
         print(f"  {label:24s}  {(time.perf_counter() - t0) / m * 1e6:6.2f} us/step")
+    xs = [float(v) for v in x[:20_000]]
+    for label, model in (("PIModel.stream()", play), ("StopPIModel.stream()", stop)):
+        stream = model.stream()
+        for method in ("step", "step_unchecked"):
+            step = getattr(stream, method)
+            t0 = time.perf_counter()
+            for v in xs:
+                step(v)
+            print(f"  {label + '.' + method:36s}  "
+                  f"{(time.perf_counter() - t0) / len(xs) * 1e6:6.2f} us/step (state inside)")
     assert isinstance(stop, StopPIModel)
     del ops
 
