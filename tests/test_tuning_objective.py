@@ -85,6 +85,92 @@ def test_common_noise_makes_the_objective_a_function_of_the_gains():
         pytest.approx(a[0], abs=1e-12)
 
 
+def _small_msma_loop():
+    inv = msma_tuning_problem(n_operators=60, duration=0.05).inverse_model
+    template = HybridController(inv, PID(0.3, 200.0, 0.0, 1e-4), u_min=0.0, u_max=0.7)
+    ref = 0.5 + 0.3 * np.sin(2 * np.pi * 5 * np.arange(500) * 1e-4)
+    return template, ref, np.array([[0.3, 200.0, 0.0], [0.5, 500.0, 1e-4]])
+
+
+def test_noise_realisations_average_separate_runs_on_consecutive_noise_draws():
+    template, ref, g = _small_msma_loop()
+    plant = MSMAActuator(seed=3)
+    f = closed_loop_objective(plant, template, ref, noise_realisations=3)
+    costs = f(g)
+    # by hand: realisation j is the j-th block of len(ref) draws after the rewound state
+    other = MSMAActuator(seed=3)
+    states = []
+    other.rng.bit_generator.state = f.noise_state
+    for _ in range(3):
+        states.append(other.rng.bit_generator.state)
+        other.measurement_noise(ref.size)
+    for row, cost in zip(g, costs):
+        mses = []
+        for state in states:
+            other.rng.bit_generator.state = state
+            mses.append(simulate(other, template.with_gains(*row), ref).metrics["mse"])
+        assert cost == pytest.approx(np.mean(mses), rel=1e-12)
+        assert np.std(mses) > 0.0                       # the three draws differ
+    assert np.array_equal(f(g[::-1]), costs[::-1])      # common noise: the same 3 draws
+    # K = 1 is the default objective
+    one = closed_loop_objective(MSMAActuator(seed=3), template, ref, noise_realisations=1)
+    assert np.array_equal(one(g), closed_loop_objective(MSMAActuator(seed=3), template, ref)(g))
+
+
+def test_noise_realisations_keep_a_diverging_row_infinite():
+    f = closed_loop_objective(StaticPIPlant(), _template(), REF, noise_realisations=2)
+    costs = f(GAINS)
+    assert np.isinf(costs[3])
+    # a noise-free plant: every realisation is the same run, the mean is that run's cost
+    np.testing.assert_allclose(costs[:3], closed_loop_objective(StaticPIPlant(), _template(),
+                                                                REF)(GAINS)[:3], rtol=1e-15)
+
+
+def test_noise_seed_gives_the_noise_of_a_plant_seeded_so():
+    template, ref, g = _small_msma_loop()
+    seeded = closed_loop_objective(MSMAActuator(seed=3), template, ref, noise_seed=11)(g)
+    # MSMAActuator(seed=11) draws from default_rng(11): the same realisation
+    assert np.array_equal(seeded, closed_loop_objective(MSMAActuator(seed=11), template, ref)(g))
+    gen = closed_loop_objective(MSMAActuator(seed=3), template, ref,
+                                noise_seed=np.random.default_rng(11))(g)
+    assert np.array_equal(gen, seeded)
+    other = closed_loop_objective(MSMAActuator(seed=3), template, ref, noise_seed=12)(g)
+    assert not np.array_equal(other, seeded)
+
+
+@pytest.mark.parametrize("extra, match", [
+    ({"noise_realisations": 0}, "noise_realisations of closed_loop_objective must be >= 1; "
+                                "got 0"),
+    ({"noise_realisations": 2.0}, "noise_realisations of closed_loop_objective must be an "
+                                  "integer"),
+    ({"noise_seed": -1}, "noise_seed of closed_loop_objective must be >= 0; got -1"),
+    ({"noise_seed": "7"}, "noise_seed of closed_loop_objective must be an int, a numpy "
+                          "Generator or None; got '7' of type str"),
+    ({"noise_seed": True}, "noise_seed of closed_loop_objective must be an int"),
+    ({"noise_seed": np.random.Generator(np.random.MT19937(1))},
+     "noise_seed of closed_loop_objective must be a Generator over the plant's bit generator "
+     "PCG64; got MT19937"),
+])
+def test_bad_noise_options_are_refused(extra, match):
+    template, ref, _ = _small_msma_loop()
+    with pytest.raises(ValidationError, match=match):
+        closed_loop_objective(MSMAActuator(seed=3), template, ref, **extra)
+
+
+def test_noise_seed_needs_a_plant_with_a_generator():
+    class Echo:                            # a Python plant without a noise generator
+        def reset(self):
+            pass
+
+        def step(self, u):
+            return u
+
+    with pytest.raises(ValidationError, match="noise_seed of closed_loop_objective needs a "
+                                              "plant with a numpy Generator in plant.rng; got "
+                                              "NoneType"):
+        closed_loop_objective(Echo(), _template(), REF, noise_seed=1)
+
+
 def test_bad_template_fails_when_building_the_objective():
     with pytest.raises(TypeError, match="simulate_batch"):
         closed_loop_objective(StaticPIPlant(), object(), REF)

@@ -109,3 +109,59 @@ def test_restarts_alternate_log_warped_and_linear_maps():
     assert len(medians) == 3
     assert 5.0 < medians[0] < 20.0 and 5.0 < medians[2] < 20.0
     assert 450.0 < medians[1] < 550.0
+
+
+def _true_cost(x):
+    return 0.1 + np.sum((np.atleast_2d(x) - 0.3) ** 2, axis=1)
+
+
+def _lucky_cost(x):
+    # the true cost plus one fixed high-frequency "noise realisation": narrow lucky dips
+    # everywhere, as a cost measured on one noise draw has
+    x = np.atleast_2d(x)
+    return _true_cost(x) + 0.05 * np.sin(300 * x[:, 0]) * np.sin(300 * x[:, 1])
+
+
+def test_selection_ranks_every_restarts_best_and_final_positions_and_x0():
+    seen = []
+    x0 = [0.9, 0.1]
+    res = robust(_lucky_cost, x0, [(0, 1), (0, 1)], n_particles=4, max_iter=5, restarts=3,
+                 polish_evals=0, seed=2, callback=seen.append, selection=_true_cost)
+    candidates = np.vstack([np.vstack([r.x[None, :], r.positions]) for r in seen] + [[x0]])
+    best = candidates[np.argmin(_true_cost(candidates))]
+    np.testing.assert_allclose(res.x, best, rtol=0, atol=1e-15)
+    assert res.fun == _lucky_cost(res.x)[0]               # fun: the objective's cost of x
+    # x0 wins when it is the best candidate on the selection objective
+    at_x0 = robust(_lucky_cost, [0.3, 0.3], [(0, 1), (0, 1)], n_particles=4, max_iter=5,
+                   restarts=3, polish_evals=0, seed=2, selection=_true_cost)
+    np.testing.assert_allclose(at_x0.x, [0.3, 0.3], rtol=0, atol=1e-15)
+
+
+def test_selection_removes_the_bias_of_a_cost_measured_on_one_realisation():
+    bounds = [(0.0, 1.0), (0.0, 1.0)]
+    excess_plain, excess_selected = [], []
+    for seed in range(4):
+        plain = robust(_lucky_cost, None, bounds, max_iter=20, seed=seed)
+        selected = robust(_lucky_cost, None, bounds, max_iter=20, seed=seed,
+                          selection=_true_cost)
+        excess_plain.append(_true_cost(plain.x)[0] - 0.1)
+        excess_selected.append(_true_cost(selected.x)[0] - 0.1)
+    assert all(s < p for s, p in zip(excess_selected, excess_plain))
+    assert np.mean(excess_selected) < np.mean(excess_plain) / 3
+
+
+def test_polish_is_kept_only_when_the_selection_objective_agrees():
+    f = lambda x: np.sum((np.atleast_2d(x) - [0.3, -0.2]) ** 2, axis=1)  # noqa: E731
+    flat = lambda x: np.zeros(np.atleast_2d(x).shape[0])  # noqa: E731
+    bounds = [(-1.0, 1.0), (-1.0, 1.0)]
+    kw = dict(n_particles=4, max_iter=3, restarts=1, seed=1)
+    raw = robust(f, None, bounds, polish_evals=0, selection=flat, **kw)
+    refused = robust(f, None, bounds, polish_evals=200, selection=flat, **kw)
+    agreed = robust(f, None, bounds, polish_evals=200, selection=f, **kw)
+    assert np.array_equal(refused.x, raw.x) and refused.fun == raw.fun
+    assert agreed.fun < raw.fun and agreed.fun < 1e-8
+
+
+def test_selection_must_be_callable():
+    with pytest.raises(TypeError, match="selection of robust must be callable; got int"):
+        robust(_two_basins, None, [(0, 1), (0, 1)], selection=3)

@@ -66,7 +66,8 @@ def _linear(low: np.ndarray, high: np.ndarray):
 def robust(objective: Objective, x0: Any, bounds: Any, n_particles: int = 8,
            max_iter: int = 50, *, restarts: int = 5, decades: float = 4.0,
            polish_evals: int = 150, seed: int | np.random.Generator | None = None,
-           callback: Callable[[TuningResult], Any] | None = None) -> TuningResult:
+           callback: Callable[[TuningResult], Any] | None = None,
+           selection: Objective | None = None) -> TuningResult:
     """Minimise ``objective`` over the whole bounds: restarted PSO, then Nelder-Mead.
 
     1. Each restart searches the unit cube ``s in [0, 1]^d`` mapped to the bounds. Restarts
@@ -81,6 +82,16 @@ def robust(objective: Objective, x0: Any, bounds: Any, n_particles: int = 8,
     3. A bounded Nelder-Mead polish (:func:`scipy.optimize.minimize`, at most
        ``polish_evals`` evaluations) from the best of the restarts' best positions and
        ``x0``, in the map of the restart that found it; its result is kept when it is better.
+    4. With a ``selection`` objective (an independent estimate of the same cost, e.g. the
+       closed loop averaged over other noise realisations,
+       ``closed_loop_objective(..., noise_realisations=8, noise_seed=1)``), the candidates
+       (every restart's best and final positions, and ``x0``) are ranked on ``selection``
+       instead of ``objective``: the polish starts from the best of them on ``selection``, and
+       its result is kept only when it is also better on ``selection``. A cost that depends on
+       one noise realisation rewards gains that fit that realisation (on the MSMA the gains
+       of lowest cost on the tuning noise are worse than others on fresh noise:
+       ``examples/compare_tuners.py`` prints both); ranking on other realisations removes that
+       selection bias.
 
     Budget: ``restarts * N * (max_iter + 1) + 1 + polish_evals`` evaluations at most (2191
     with the defaults, 3.6 times the paper's crossover PSO).
@@ -107,12 +118,17 @@ def robust(objective: Objective, x0: Any, bounds: Any, n_particles: int = 8,
     callback : callable, optional
         Called after each restart with its :class:`TuningResult` (in cube coordinates mapped
         back to the bounds).
+    selection : callable, optional
+        ``f(positions (m, d)) -> costs (m,)``: ranks the candidates and judges the polish
+        (step 4); None ranks on ``objective``. At most ``restarts * (N + 1) + 3`` rows.
 
     Returns
     -------
     TuningResult
         ``method = "robust"``; ``best_history`` runs over the restarts' iterations, then one
-        entry for the polish; ``positions``/``costs`` are the last swarm's.
+        entry for the polish; ``positions``/``costs`` are the last swarm's. ``fun`` is the
+        ``objective`` cost of ``x`` (with ``selection``, ``x`` is not always the position of
+        lowest ``objective`` cost).
 
     References
     ----------
@@ -124,8 +140,9 @@ def robust(objective: Objective, x0: Any, bounds: Any, n_particles: int = 8,
     restarts = as_int(restarts, "restarts", owner, low=1)
     polish_evals = as_int(polish_evals, "polish_evals", owner, low=0)
     decades = as_float(decades, "decades", owner, low=0.0, low_open=True)
-    if not callable(objective):
-        raise TypeError(f"objective of {owner} must be callable; got {type(objective).__name__}")
+    for label, fn in (("objective", objective), ("selection", selection)):
+        if not callable(fn) and not (label == "selection" and fn is None):
+            raise TypeError(f"{label} of {owner} must be callable; got {type(fn).__name__}")
     maps = (_warp(low, high, decades), _linear(low, high))
     nfev = [0]
 
@@ -150,22 +167,38 @@ def robust(objective: Objective, x0: Any, bounds: Any, n_particles: int = 8,
         mean_hist.extend(res.mean_history.tolist())
         if callback is not None:
             callback(_mapped(res, to_x))
-    best_run, (to_x, to_s) = min(runs, key=lambda run: run[0].fun)
-    s_best, f_best = best_run.x, best_run.fun
-    cube_objective = on_cube(to_x)
-    if x0 is not None:
-        x0 = np.clip(np.asarray(x0, dtype=np.float64), low, high)
-        f0 = float(cube_objective(to_s(x0)[None, :])[0])
-        if f0 < f_best:
-            s_best, f_best = to_s(x0), f0
     message = f"{restarts} restarts of {max_iter} iterations (log-warped and linear in turn)"
+    if selection is None:
+        best_run, (to_x, to_s) = min(runs, key=lambda run: run[0].fun)
+        s_best, f_best = best_run.x, best_run.fun
+        cube_objective = on_cube(to_x)
+        if x0 is not None:
+            x0 = np.clip(np.asarray(x0, dtype=np.float64), low, high)
+            f0 = float(cube_objective(to_s(x0)[None, :])[0])
+            if f0 < f_best:
+                s_best, f_best = to_s(x0), f0
+        better = None
+    else:
+        s_best, (to_x, to_s), g_best = _select(selection, runs, x0, low, high)
+        cube_objective = on_cube(to_x)
+        f_best = float(cube_objective(s_best[None, :])[0])
+        message += ", candidates ranked on the selection objective"
+
+        def better(s_new: np.ndarray) -> bool:
+            nonlocal g_best
+            g_new = float(np.asarray(selection(to_x(s_new)[None, :]), dtype=np.float64)[0])
+            if g_new < g_best:
+                g_best = g_new
+                return True
+            return False
     if polish_evals and np.isfinite(f_best):
         opt = minimize(lambda s: float(cube_objective(s[None, :])[0]), s_best,
                        method="Nelder-Mead", bounds=unit,
                        options={"maxfev": polish_evals, "xatol": 1e-6, "fatol": 0.0,
                                 "initial_simplex": _simplex(s_best)})
-        if opt.fun < f_best:
-            s_best, f_best = np.clip(opt.x, 0.0, 1.0), float(opt.fun)
+        s_opt = np.clip(opt.x, 0.0, 1.0)
+        if opt.fun < f_best and (better is None or better(s_opt)):
+            s_best, f_best = s_opt, float(opt.fun)
         message += f", Nelder-Mead polish ({opt.nfev} evaluations)"
     best_hist.append(f_best)
     mean_hist.append(np.nan)
@@ -175,6 +208,25 @@ def robust(objective: Objective, x0: Any, bounds: Any, n_particles: int = 8,
                         best_history=best, mean_history=np.array(mean_hist),
                         positions=last_to_x(last.positions), costs=last.costs.copy(),
                         method="robust", success=bool(np.isfinite(f_best)), message=message)
+
+
+def _select(selection: Objective, runs: list, x0: Any, low: np.ndarray, high: np.ndarray):
+    """``(s, (to_x, to_s), cost)``: the candidate of lowest ``selection`` cost among every
+    restart's best and final positions and ``x0``, in the cube of the restart it came from
+    (``x0`` in the first restart's map), with that cost. One ``selection`` call for all."""
+    cubes, maps = [], []
+    for res, cube_map in runs:
+        cubes.extend([res.x, *res.positions])
+        maps.extend([cube_map] * (1 + len(res.positions)))
+    if x0 is not None:
+        first = runs[0][1]
+        cubes.append(first[1](np.clip(np.asarray(x0, dtype=np.float64), low, high)))
+        maps.append(first)
+    rows = np.array([m[0](c) for c, m in zip(cubes, maps)])
+    costs = np.asarray(selection(rows), dtype=np.float64)
+    costs = np.where(np.isnan(costs), np.inf, costs)
+    i = int(np.argmin(costs))
+    return np.clip(cubes[i], 0.0, 1.0), maps[i], float(costs[i])
 
 
 def _simplex(s: np.ndarray, step: float = 0.05) -> np.ndarray:
