@@ -6,27 +6,16 @@ import numpy as np
 import pytest
 
 from hystcomp.errors import ValidationError
-from hystcomp.models import (GeneralizedPIModel, KPModel, ModelStream, ModifiedPIModel, PIModel,
-                             PreisachModel, StopPIModel, hysteron_grid)
+from hystcomp.models import ModelStream, PIModel, StopPIModel
+
+from .test_families_product import _forward_models as _family_models
 
 
 def _forward_models() -> dict:
-    a, b, h = hysteron_grid((0.0, 1.0), 6)
-    w = np.linspace(0.1, 1.0, a.size)
-    return {
-        "pi": PIModel(1.0, [0.0, 0.2, 0.5], [0.4, -0.2, 0.3], 0.1),
-        "stop-pi": StopPIModel(0.5, [0.1, 0.3], [0.4, 0.2], -0.05),
-        "mpi": ModifiedPIModel(1.0, [0.1, 0.3], [0.5, 0.2], [-0.5, 0.0, 0.4], [0.4, 1.0, -0.3],
-                               0.05, 0.1),
-        "gpi": GeneralizedPIModel(0.5, [0.05, 0.2], [0.4, 0.3], 0.1,
-                                  loading=(2.0, 1.0, 0.0, 0.0)),
-        "gpi-bisection": GeneralizedPIModel(0.5, [0.05, 0.2], [0.4, 0.3], 0.1,
-                                            loading=(2.0, 1.0, 0.0, 0.0),
-                                            unloading=(2.0, 1.2, 0.1, 0.0),
-                                            input_range=(0.0, 1.0)),
-        "kp": KPModel(a, b, w, h, (0.0, 1.0), linear=0.1, offset=-0.2),
-        "preisach": PreisachModel(a, b, w, (0.0, 1.0), linear=0.1),
-    }
+    """The families of the product test (modified, generalized, KP, Preisach) and PI forms."""
+    return {"pi": PIModel(1.0, [0.0, 0.2, 0.5], [0.4, -0.2, 0.3], 0.1),
+            "stop-pi": StopPIModel(0.5, [0.1, 0.3], [0.4, 0.2], -0.05),
+            **_family_models()}
 
 
 FORWARD = _forward_models()
