@@ -146,6 +146,8 @@ def test_selection_removes_the_bias_of_a_cost_measured_on_one_realisation():
                           selection=_true_cost)
         excess_plain.append(_true_cost(plain.x)[0] - 0.1)
         excess_selected.append(_true_cost(selected.x)[0] - 0.1)
+        again = robust(_lucky_cost, None, bounds, max_iter=20, seed=seed, selection=_true_cost)
+        assert np.array_equal(again.x, selected.x) and again.fun == selected.fun
     assert all(s < p for s, p in zip(excess_selected, excess_plain))
     assert np.mean(excess_selected) < np.mean(excess_plain) / 3
 

@@ -84,7 +84,7 @@ def robust(objective: Objective, x0: Any, bounds: Any, n_particles: int = 8,
        ``x0``, in the map of the restart that found it; its result is kept when it is better.
     4. With a ``selection`` objective (an independent estimate of the same cost, e.g. the
        closed loop averaged over other noise realisations,
-       ``closed_loop_objective(..., noise_realisations=8, noise_seed=1)``), the candidates
+       ``closed_loop_objective(..., noise_realisations=64, noise_seed=1)``), the candidates
        (every restart's best and final positions, and ``x0``) are ranked on ``selection``
        instead of ``objective``: the polish starts from the best of them on ``selection``, and
        its result is kept only when it is also better on ``selection``. A cost that depends on
