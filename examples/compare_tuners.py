@@ -17,8 +17,8 @@ What a user gets from a tuner is the cost of its gains on noise it has not seen.
 returned gain vector (and the hand-tuned one) is re-evaluated on M fresh noise realisations
 (``--fresh``, default 100; seeded streams no tuner or selection used); its *expected cost* is
 the mean over them, and "best known" is the lowest expected cost of any run. The script prints
-the standard error of that comparison (the largest, over the runs, of the standard error of the
-paired ratio to the best, from the same M realisations) beside the 2 % criterion, and for each
+the standard error of that comparison (the largest, over the tuned runs, of the standard error
+of the paired ratio to the best, from the same M realisations) beside the 2 % criterion, and for each
 method the number of seeds whose expected cost is within 2 % of the best known one. The cost
 on the tuning noise (the figure the tuners minimise) is tabulated too, with its own 2 % count.
 Written to ``OUT/compare_tuners.json`` and ``OUT/compare_tuners.png`` (box plots of the expected
@@ -31,8 +31,8 @@ the closed loop is chaotic there, so that cost on one noise realisation is not a
 of the gains.
 
 Run: ``PYTHONPATH=src python examples/compare_tuners.py OUT [--seeds 20] [--disturbance 0.02]
-[--plants msma bouc-wen] [--methods ...] [--fresh 100]`` (MSMA: about 20 minutes on 2 loaded
-cores; the Bouc-Wen plant about twice that).
+[--plants msma bouc-wen] [--methods ...] [--fresh 100]`` (MSMA, 20 seeds: 33 minutes on 2 cores
+at load 9-12; the Bouc-Wen plant about twice as long per seed).
 """
 
 from __future__ import annotations
@@ -127,9 +127,11 @@ def compare(plant_name: str, seeds: int, disturbance: float, methods: list[str],
     costs = fresh_costs(prob, rows, fresh)
     expected = costs.mean(axis=0)
     i_best = int(np.argmin(expected[1:])) + 1
-    ratio = costs / costs[:, [i_best]]                  # paired with the best, per realisation
+    # the tuned runs only (column 0 is the hand-tuned row), each paired with the best run on
+    # the same realisations
+    ratio = costs[:, 1:] / costs[:, [i_best]]
     se_ratio = ratio.std(axis=0, ddof=1) / np.sqrt(fresh)
-    se_rel = costs.std(axis=0, ddof=1) / np.sqrt(fresh) / expected
+    se_rel = costs[:, 1:].std(axis=0, ddof=1) / np.sqrt(fresh) / expected[1:]
     best_exp = float(expected[i_best])
     split = np.cumsum([1] + [seeds] * len(methods))
     expected_by = {name: expected[a:b] for name, a, b in zip(methods, split[:-1], split[1:])}
