@@ -74,8 +74,7 @@ def robust(objective: Objective, x0: Any, bounds: Any, n_particles: int = 8,
        0, 2, 4, ... use the log-warped map in the dimensions whose bounds span decades (see
        :func:`_warp`; e.g. Ki in [0, 2000] and Kd in [0, 2e-3]), so small gains are sampled
        as densely as large ones; restarts 1, 3, ... use the linear map
-       ``x = low + (high - low) s``, which samples the top decade (where the MSMA's best gains
-       lie: Kp at its bound, Ki about 1000-1800) ten times more densely.
+       ``x = low + (high - low) s``, which samples the top decade ten times more densely.
     2. ``restarts`` independent classical PSO runs (:func:`~hystcomp.tuning.pso`, ``N``
        particles, ``max_iter`` iterations each), every swarm uniform over the whole cube (no
        start point), from independent streams of ``seed``.
