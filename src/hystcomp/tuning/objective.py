@@ -46,14 +46,15 @@ def closed_loop_objective(plant: Any, controller_template: Any, reference: Any,
         Rewind the plant's noise generator to its state at this call before every evaluation,
         so that every particle of every iteration sees the same measurement-noise realisation
         (common random numbers): the cost is then a deterministic function of the gains, and
-        a personal or global best cannot be a lucky noise draw. ``False`` draws fresh noise
+        a personal or global best cannot be a lucky fresh draw (it can still fit the one
+        realisation: ``noise_realisations`` averages over more). ``False`` draws fresh noise
         at each evaluation (shared by the particles of that evaluation).
     noise_realisations : int, default 1
         K >= 1: the cost of a particle is the mean of its cost over K measurement-noise
         realisations, drawn one after the other from the plant's generator (K loop runs per
         evaluation; a particle diverging in any of them costs ``inf``),
 
-        .. math:: \bar J = \frac{1}{K} \sum_{j=1}^{K} J(K_p, K_i, K_d;\ n_j),
+        .. math:: \\bar J = \\frac{1}{K} \\sum_{j=1}^{K} J(K_p, K_i, K_d;\\ n_j),
 
         an estimate of the expected cost over the sensor noise :math:`n` rather than its value
         on one draw. With ``common_noise`` every evaluation sees the same K draws.
