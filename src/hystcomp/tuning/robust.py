@@ -178,18 +178,15 @@ def robust(objective: Objective, x0: Any, bounds: Any, n_particles: int = 8,
                 s_best, f_best = to_s(x0), f0
         better = None
     else:
-        s_best, (to_x, to_s), g_best = _select(selection, runs, x0, low, high)
+        s_best, (to_x, _), g_best = _select(selection, runs, x0, low, high)
         cube_objective = on_cube(to_x)
         f_best = float(cube_objective(s_best[None, :])[0])
         message += ", candidates ranked on the selection objective"
 
         def better(s_new: np.ndarray) -> bool:
-            nonlocal g_best
-            g_new = float(np.asarray(selection(to_x(s_new)[None, :]), dtype=np.float64)[0])
-            if g_new < g_best:
-                g_best = g_new
-                return True
-            return False
+            """Whether ``s_new`` beats the selected candidate on ``selection`` too."""
+            return float(np.asarray(selection(to_x(s_new)[None, :]), dtype=np.float64)[0]) \
+                < g_best
     if polish_evals and np.isfinite(f_best):
         opt = minimize(lambda s: float(cube_objective(s[None, :])[0]), s_best,
                        method="Nelder-Mead", bounds=unit,
