@@ -105,3 +105,50 @@ def test_bad_thread_count_is_refused(threads, value):
     with pytest.raises((ValidationError, TypeError), match="threads of set_num_threads"):
         set_num_threads(value)
     assert get_num_threads() == (os.cpu_count() or 1)  # unchanged
+
+
+def _pool_threads() -> set[threading.Thread]:
+    return {t for t in threading.enumerate() if t.name.startswith("hystcomp")}
+
+
+def _wait_until_gone(threads_left: set[threading.Thread]) -> None:
+    for t in threads_left:
+        t.join(timeout=10)
+        assert not t.is_alive(), t.name
+
+
+def test_a_changed_thread_count_shuts_the_previous_pool_down(threads, monkeypatch):
+    _wait_until_gone(_pool_threads())  # pools of earlier tests
+    set_num_threads(3)
+    one = _run()
+    three = _pool_threads()  # started on demand: one to three threads
+    assert 1 <= len(three) <= 3 and sim._POOL[0][0] == 3
+    set_num_threads(3)  # the same count keeps its pool
+    assert _pool_threads() == three
+    set_num_threads(2)  # a new count ends the old threads before any batch runs
+    assert sim._POOL == []
+    _wait_until_gone(three)
+    res = _run()
+    two = _pool_threads()
+    assert 1 <= len(two) <= 2 and not two & three
+    assert np.array_equal(res.mse, one.mse)
+    set_num_threads(None)  # the environment variable's count replaces the pool at the next batch
+    monkeypatch.setenv(THREADS_ENV, "4")
+    assert sim._POOL[0][0] == 2
+    _run()
+    assert sim._POOL[0][0] == 4
+    _wait_until_gone(two)
+    assert 1 <= len(_pool_threads()) <= 4
+
+
+def test_the_pool_is_shut_down_at_exit(threads):
+    set_num_threads(2)
+    _run()
+    running = _pool_threads()
+    assert running
+    sim._shutdown_pool_at_exit()  # what atexit calls
+    assert sim._POOL == []
+    _wait_until_gone(running)
+    set_num_threads(1)
+    _run()  # one thread: no pool
+    assert sim._POOL == [] and not _pool_threads()

@@ -38,8 +38,10 @@ result is flagged ``diverged`` and its metrics are ``inf``.
 
 from __future__ import annotations
 
+import atexit
 import math
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
@@ -508,7 +510,9 @@ def _batch_python(plant, controller, lp: _Loop, theta: np.ndarray, keep: bool, d
 #: Environment variable: the number of threads :func:`simulate_batch` splits its rows over.
 THREADS_ENV = "HYSTCOMP_NUM_THREADS"
 
-_POOL: dict[int, ThreadPoolExecutor] = {}
+#: The process's worker threads of :func:`_in_threads`: at most one ``(threads, pool)``.
+_POOL: list[tuple[int, ThreadPoolExecutor]] = []
+_POOL_LOCK = threading.Lock()
 _THREADS: list[int] = []
 
 
@@ -549,15 +553,35 @@ def set_num_threads(threads: int | None) -> int | None:
     _THREADS.clear()
     if value is not None:
         _THREADS.append(value)
+    with _POOL_LOCK:
+        if _POOL and _POOL[0][0] != get_num_threads():
+            _shutdown_pool()
     return previous
+
+
+def _shutdown_pool() -> None:
+    """Shut the worker threads down (the caller holds ``_POOL_LOCK``); chunks already
+    submitted still run to their end."""
+    if _POOL:
+        _POOL.pop()[1].shutdown(wait=False)
+
+
+def _shutdown_pool_at_exit() -> None:
+    with _POOL_LOCK:
+        _shutdown_pool()
+
+
+atexit.register(_shutdown_pool_at_exit)
 
 
 def _in_threads(m: int, run_chunk) -> None:
     """``run_chunk(a, b)`` over contiguous chunks of ``range(m)``, one chunk per thread
     (:func:`get_num_threads`).
 
-    The worker threads are started once per process and thread count (a module-level pool)
-    and reused: starting threads on every call costs more than a short batch.
+    The worker threads are started once and reused (a module-level pool): starting threads on
+    every call costs more than a short batch. The pool is shut down when the thread count
+    changes (:func:`set_num_threads`, or here when ``HYSTCOMP_NUM_THREADS`` changed) and at
+    interpreter exit.
     """
     threads = get_num_threads()
     n_chunks = max(1, min(m, threads))
@@ -565,9 +589,13 @@ def _in_threads(m: int, run_chunk) -> None:
         run_chunk(0, m)
         return
     edges = np.linspace(0, m, n_chunks + 1).round().astype(int)
-    pool = _POOL.get(threads)
-    if pool is None:
-        pool = _POOL[threads] = ThreadPoolExecutor(threads, thread_name_prefix="hystcomp")
-    futures = [pool.submit(run_chunk, int(a), int(b)) for a, b in zip(edges, edges[1:])]
+    # Submitting under the lock: another thread cannot shut this pool down in between.
+    with _POOL_LOCK:
+        if _POOL and _POOL[0][0] != threads:
+            _shutdown_pool()
+        if not _POOL:
+            _POOL.append((threads, ThreadPoolExecutor(threads, thread_name_prefix="hystcomp")))
+        pool = _POOL[0][1]
+        futures = [pool.submit(run_chunk, int(a), int(b)) for a, b in zip(edges, edges[1:])]
     for f in futures:
         f.result()
