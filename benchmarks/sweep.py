@@ -39,7 +39,6 @@ import argparse
 import json
 import multiprocessing
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -71,16 +70,51 @@ def _child_init() -> None:
     _STARTED[0] = time.perf_counter()
 
 
+def _second(study: Study) -> Study:
+    """The study with the next seed: new swarm and validation seeds, the same plants."""
+    doc = study.to_dict()
+    doc["study"]["seed"] += 1
+    return Study.from_dict(doc)
+
+
+def _warm(info: dict, run, cpu) -> None:
+    """Time ``run()`` (the second study) into ``info``: wall s, ``cpu()`` s, rows."""
+    w0, c0 = time.perf_counter(), cpu()
+    info["warm_rows"] = run().rows
+    info["warm_wall"], info["warm_cpu"] = time.perf_counter() - w0, cpu() - c0
+
+
 def _child(mode: str, study: Study, out: Path) -> dict:
-    """Run ``mode`` (a key of ``_RUNS``) in this fresh process; returns what the parent prints."""
+    """Run ``mode`` (a key of ``_RUNS``) in this fresh process; returns what the parent prints:
+    the rows, ``cold_end`` (``time.perf_counter()``, a system-wide clock, when the study's
+    table was written) and ``cold_cpu`` (CPU s of this process and its workers by then).
+
+    ``single`` and ``cluster`` then run the second study (:func:`_second`) in the same
+    process or on the same cluster, which hold its identified plants and compiled kernels.
+    """
     info: dict = {}
+    again = Path(f"{out}-warm")
     if mode in ("serial", "single"):
-        rows = sweep(study, out, workers=0, progress=False).rows
+        info["rows"] = sweep(study, out, workers=0, progress=False).rows
+        info["cold_end"], info["cold_cpu"] = time.perf_counter(), time.process_time()
+        if mode == "single":
+            _warm(info, lambda: sweep(_second(study), again, workers=0, progress=False),
+                  time.process_time)
     elif mode == "cluster":
+        from dask.distributed import Client
+
         t0 = time.perf_counter()
-        with local_cluster(2) as cluster:
+        with local_cluster(2) as cluster, Client(cluster) as client:
             info["startup"] = time.perf_counter() - t0
-            rows = sweep(study, out, scheduler=cluster.scheduler_address, progress=False).rows
+
+            def cpu() -> float:
+                return time.process_time() + sum(client.run(time.process_time).values())
+
+            address = cluster.scheduler_address
+            info["rows"] = sweep(study, out, scheduler=address, progress=False).rows
+            info["cold_end"], info["cold_cpu"] = time.perf_counter(), cpu()
+            _warm(info, lambda: sweep(_second(study), again, scheduler=address, progress=False),
+                  cpu)
     else:
         ctx = multiprocessing.get_context("spawn")
         with ctx.Pool(2, initializer=_child_init) as pool:
@@ -89,17 +123,20 @@ def _child(mode: str, study: Study, out: Path) -> dict:
         out.mkdir(parents=True)  # the table and the plot, as a sweep writes them
         runner._write_table(out, rows)
         runner._plot(out, study, rows)
+        info["rows"], info["cold_end"] = rows, time.perf_counter()
         first: dict[int, float] = {}
-        for _, pid, wall, _ in sorted(done, key=lambda d: d[2]):
+        cpu: dict[int, float] = {}
+        for _, pid, wall, used in sorted(done, key=lambda d: d[2]):
             first.setdefault(pid, wall)
+            cpu[pid] = max(cpu.get(pid, 0.0), used)
+        info["cold_cpu"] = time.process_time() + sum(cpu.values())
         info["first_task"] = sorted(first.values())
-        info["processes"] = len(first)
-    info["rows"] = rows
     return info
 
 
 def _run(mode: str, doc: dict, tmp: Path) -> dict:
-    """Run ``mode`` in a fresh interpreter; adds wall and CPU seconds and the load average."""
+    """Run ``mode`` in a fresh interpreter; adds the wall seconds from its start to its
+    ``cold_end`` and the load average."""
     env = dict(os.environ)
     if mode == "serial":
         env.pop(THREADS_ENV, None)
@@ -107,17 +144,13 @@ def _run(mode: str, doc: dict, tmp: Path) -> dict:
         env[THREADS_ENV] = "1"
     spec = tmp / f"{mode}.json"
     spec.write_text(json.dumps(doc))
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, str(_HERE), "--child", mode, str(spec),
                            str(tmp / mode)], env=env, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
         raise SystemExit(f"{mode} run failed:\n{proc.stderr}")
-    info = json.loads((tmp / mode / "info.json").read_text())
-    info["wall"] = wall
-    info["cpu"] = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    info = json.loads((tmp / f"{mode}.info.json").read_text())
+    info["wall"] = info["cold_end"] - t0
     info["load"] = os.getloadavg()[0]
     return info
 
@@ -135,8 +168,7 @@ def main() -> None:
         mode, spec, out = args.child
         study = Study.from_dict(json.loads(Path(spec).read_text()))
         info = _child(mode, study, Path(out))
-        Path(out).mkdir(parents=True, exist_ok=True)
-        (Path(out) / "info.json").write_text(json.dumps(info))
+        Path(spec).with_suffix(".info.json").write_text(json.dumps(info))
         return
 
     study = load_study(args.study)
@@ -149,27 +181,39 @@ def main() -> None:
     print(f"study: {args.study.name}, {len(study.tasks())} tasks, {s['samples']} samples, "
           f"N = {s['particles']}, {s['iterations']} iterations, n_operators "
           f"{study.grid['n_operators']}, methods {study.grid['method']}")
-    print(f"{'run (each a fresh process)':34s} {'wall':>8s} {'CPU':>8s} {'cores':>6s}  load")
+    print("cold: each run a fresh process, timed from its start until its table is written")
+    print(f"{'run':34s} {'wall':>8s} {'CPU':>8s} {'cores':>6s}  load")
     res = {}
     with tempfile.TemporaryDirectory() as tmp:
         for mode in ("serial", "single", "cluster", "plain"):
             res[mode] = r = _run(mode, doc, Path(tmp))
             extra = (f"  (cluster start-up {r['startup']:.1f} s included)"
                      if mode == "cluster" else "")
-            print(f"{_RUNS[mode]:34s} {r['wall']:7.2f}s {r['cpu']:7.2f}s "
-                  f"{r['cpu'] / r['wall']:6.2f}  {r['load']:4.1f}{extra}", flush=True)
+            _line(_RUNS[mode], r["wall"], r["cold_cpu"], r["load"], extra)
+    print("warm: the next study (seed + 1, the same plant) in the same process / on the same "
+          "cluster")
+    for mode in ("single", "cluster"):
+        r = res[mode]
+        _line(_RUNS[mode], r["warm_wall"], r["warm_cpu"], r["load"], "")
     rows = [res[m]["rows"] for m in res]
     assert all(r == rows[0] for r in rows), "the runs' tables differ"
+    assert res["single"]["warm_rows"] == res["cluster"]["warm_rows"], "warm tables differ"
     first = res["plain"]["first_task"]
-    print(f"tables of the four runs identical ({len(rows[0])} rows)")
-    print(f"per process before its first task ended: {first[0]:.1f} s / {first[-1]:.1f} s "
-          "(imports, numba compilation, identification; paid once per process)")
-    serial, single = res["serial"]["wall"], res["single"]["wall"]
-    cluster, plain = res["cluster"]["wall"], res["plain"]["wall"]
-    print(f"2-worker cluster vs serial          {serial / cluster:5.2f}x")
-    print(f"2-worker cluster vs 1-thread serial {single / cluster:5.2f}x")
-    print(f"two plain processes vs 1-thread serial {single / plain:5.2f}x (this study's ceiling "
-          f"on 2 processes); cluster / plain processes {cluster / plain:5.2f}")
+    print(f"tables identical (cold: four runs of {len(rows[0])} rows; warm: two)")
+    print(f"per process until its first task ended: {first[0]:.1f} s / {first[-1]:.1f} s "
+          "(numba compilation and identification, paid once by every process)")
+    wall = {m: res[m]["wall"] for m in res}
+    print(f"cold: 2-worker cluster vs serial          {wall['serial'] / wall['cluster']:5.2f}x")
+    print(f"cold: 2-worker cluster vs 1-thread serial {wall['single'] / wall['cluster']:5.2f}x; "
+          f"two plain processes vs 1-thread serial {wall['single'] / wall['plain']:5.2f}x "
+          "(the ceiling of 2 processes)")
+    print(f"warm: 2-worker cluster vs 1-thread serial "
+          f"{res['single']['warm_wall'] / res['cluster']['warm_wall']:5.2f}x")
+
+
+def _line(name: str, wall: float, cpu: float, load: float, extra: str) -> None:
+    print(f"{name:34s} {wall:7.2f}s {cpu:7.2f}s {cpu / wall:6.2f}  {load:4.1f}{extra}",
+          flush=True)
 
 
 if __name__ == "__main__":

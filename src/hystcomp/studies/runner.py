@@ -29,7 +29,7 @@ from .._atomic import atomic_write, atomic_write_with
 from .._validation import as_float, as_int
 from ..errors import ConfigError, DataFileError, HystcompError, ValidationError
 from .study import GRID_KEYS, Study, load_study
-from .task import ROW_KEYS, run_task
+from .task import ROW_KEYS, identify_problem, problem_key, run_task, start_warm_up
 
 __all__ = ["sweep", "SweepResult", "local_cluster"]
 
@@ -160,15 +160,25 @@ def _run_serial(todo: list[dict], finish: Callable[[dict], None]) -> None:
 
 
 def _run_dask(todo: list[dict], client, finish: Callable[[dict], None]) -> None:
+    """The tasks on dask: every worker first compiles in the background
+    (:func:`~hystcomp.studies.task.start_warm_up`); each problem is identified once, by one
+    task, whose result the problem's tasks receive (transferred to other workers as needed)."""
     from dask.distributed import as_completed
 
-    futures = client.map(run_task, todo, key=[f"hystcomp-task-{s['task']}" for s in todo],
-                         pure=False)
+    client.run(start_warm_up, todo[0])
+    identified: dict[tuple, Any] = {}
+    for spec in todo:
+        key = problem_key(spec)
+        if key not in identified:
+            identified[key] = client.submit(identify_problem, spec, pure=False,
+                                            key=f"hystcomp-identify-{spec['task']}")
+    futures = [client.submit(run_task, spec, identified[problem_key(spec)], pure=False,
+                             key=f"hystcomp-task-{spec['task']}") for spec in todo]
     try:
         for future in as_completed(futures):
             finish(future.result())
     finally:
-        client.cancel(futures)
+        client.cancel(futures + list(identified.values()))
 
 
 def _csv_cell(value: Any) -> str:

@@ -29,12 +29,13 @@ from __future__ import annotations
 import functools
 import os
 import sys
+import threading
 from typing import Any
 
 from ..plants import MSMAActuator
 from ..simulate import THREADS_ENV, set_num_threads
 
-__all__ = ["run_task", "ROW_KEYS"]
+__all__ = ["run_task", "identify_problem", "problem_key", "warm_up", "start_warm_up", "ROW_KEYS"]
 
 #: Columns of a result row, in table order.
 ROW_KEYS = ("task", "replicate", "plant", "temperature_factor", "noise_rms", "model",
@@ -59,32 +60,101 @@ def _plant(cfg: dict, name: str, temperature_factor: float, noise_rms: float,
                         seed=seed)
 
 
-@functools.lru_cache(maxsize=4)
-def _problem(plant: str, temperature_factor: float, noise_rms: float, model: str,
-             n_operators: int, samples: int, disturbance: float, plant_seed: int,
-             disturbance_seed: int) -> dict[str, Any]:
+def problem_key(spec: dict[str, Any]) -> tuple:
+    """The values of a task that fix its problem (plant, model and setup; not the seeds of the
+    method and the validation): tasks with one key share the identified inverse."""
+    return tuple(spec[k] for k in _PLANT_KEYS)
+
+
+def _config(key: tuple) -> dict:
     from ..reproduce.config import load_config
-    from ..reproduce.setup import (gain_bounds, identify, make_hybrid, make_interference,
-                                   make_reference)
+
+    point = dict(zip(_PLANT_KEYS, key))
+    return load_config(identification__n_operators=point["n_operators"],
+                       identification__monotone=point["model"] == "inverse-pi",
+                       reference__samples=point["samples"],
+                       interference__amplitude=point["disturbance"])
+
+
+def _tuning_plant(cfg: dict, key: tuple) -> MSMAActuator:
+    point = dict(zip(_PLANT_KEYS, key))
+    return _plant(cfg, point["plant"], point["temperature_factor"], point["noise_rms"],
+                  point["plant_seed"])
+
+
+@functools.lru_cache(maxsize=4)
+def _identified(key: tuple) -> tuple[Any, dict]:
+    from ..reproduce.setup import identify
+
+    cfg = _config(key)
+    actuator = _tuning_plant(cfg, key)
+    inverse = identify(cfg, actuator)[1].model
+    return inverse, actuator.rng.bit_generator.state
+
+
+def identify_problem(spec: dict[str, Any]) -> tuple[Any, dict]:
+    """The identification of a task's problem: ``(inverse, noise_state)``.
+
+    The inverse stop-PI model identified from the tuning plant's excitation run, and the
+    state of that plant's sensor-noise generator after the run (where the tuning runs draw
+    from). It depends on :func:`problem_key` only; a sweep on dask runs it once per key and
+    hands it to the key's tasks (:func:`run_task`). One BLAS thread, as in :func:`run_task`.
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return _identified(problem_key(spec))
+
+
+#: The last problems built in this process (identification is the costly part), newest last.
+_PROBLEMS: dict[tuple, dict[str, Any]] = {}
+_KEEP = 4
+
+
+def _problem(key: tuple, identified: tuple[Any, dict] | None, keep: bool = True
+             ) -> dict[str, Any]:
+    """The problem of ``key`` (``keep``: from and into ``_PROBLEMS``)."""
+    from ..reproduce.setup import gain_bounds, make_hybrid, make_interference, make_reference
     from ..tuning import closed_loop_objective
 
-    cfg = load_config(identification__n_operators=n_operators,
-                      identification__monotone=model == "inverse-pi",
-                      reference__samples=samples, interference__amplitude=disturbance)
-    actuator = _plant(cfg, plant, temperature_factor, noise_rms, plant_seed)
-    inverse = identify(cfg, actuator)[1].model
+    if keep and key in _PROBLEMS:
+        _PROBLEMS[key] = _PROBLEMS.pop(key)
+        return _PROBLEMS[key]
+    cfg = _config(key)
+    if identified is None:
+        identified = _identified(key) if keep else _identified.__wrapped__(key)
+    inverse, noise_state = identified
+    actuator = _tuning_plant(cfg, key)
+    actuator.rng.bit_generator.state = noise_state
     reference = make_reference(cfg)
-    interference = make_interference(cfg, disturbance_seed) if disturbance > 0 else None
+    point = dict(zip(_PLANT_KEYS, key))
+    interference = (make_interference(cfg, point["disturbance_seed"])
+                    if point["disturbance"] > 0 else None)
     hand = tuple(cfg["pid"]["hand_tuned"])
     template = make_hybrid(cfg, inverse, hand, actuator.input_range)
-    return {"cfg": cfg, "template": template, "reference": reference,
+    prob = {"cfg": cfg, "template": template, "reference": reference,
             "interference": interference, "hand": hand,
             "bounds": gain_bounds(cfg), "init_spread": cfg["tuning"]["init_spread"],
             "objective": closed_loop_objective(actuator, template, reference, interference)}
+    if not keep:
+        return prob
+    _PROBLEMS[key] = prob
+    while len(_PROBLEMS) > _KEEP:
+        del _PROBLEMS[next(iter(_PROBLEMS))]
+    return prob
 
 
-def run_task(spec: dict[str, Any]) -> dict[str, Any]:
+def run_task(spec: dict[str, Any], identified: tuple[Any, dict] | None = None
+             ) -> dict[str, Any]:
     """Run the task ``spec`` (one entry of :meth:`Study.tasks`); returns its result row.
+
+    Parameters
+    ----------
+    spec : dict
+        The task.
+    identified : tuple, optional
+        :func:`identify_problem` of ``spec`` (run elsewhere, e.g. on another dask worker);
+        default: identified here, unless this process built the problem already.
 
     Returns
     -------
@@ -99,7 +169,41 @@ def run_task(spec: dict[str, Any]) -> dict[str, Any]:
     if _in_dask_worker() and THREADS_ENV not in os.environ:
         set_num_threads(1)
     with threadpool_limits(limits=1):
-        return _run(spec)
+        return _run(spec, identified)
+
+
+def warm_up(spec: dict[str, Any]) -> None:
+    """Compile this process's kernels for tasks like ``spec``: run a small copy of it (at most 8
+    operators and 200 samples, no swarm iterations) and discard the result.
+
+    numba compiles a kernel once per process and argument types, and the sizes are not part
+    of the types, so the task itself then starts with its kernels compiled. Nothing is cached
+    from the small run but the compiled kernels, so no result can change. It uses one thread
+    for the swarm evaluations unless ``HYSTCOMP_NUM_THREADS`` is set, as a task on a dask
+    worker does.
+    """
+    if THREADS_ENV not in os.environ:
+        set_num_threads(1)
+    small = dict(spec, n_operators=min(spec["n_operators"], 8),
+                 samples=min(spec["samples"], 200), iterations=0)
+    _run(small, None, keep=False)
+
+
+def start_warm_up(spec: dict[str, Any]) -> None:
+    """:func:`warm_up` in a background thread of this process; returns at once.
+
+    A sweep on dask calls it on every worker before submitting the tasks, so a worker that
+    waits for another one's identification compiles meanwhile, and a worker's first task
+    overlaps its compilation with its identification. An error in the small run is dropped
+    (the task itself raises it).
+    """
+    def run() -> None:
+        try:
+            warm_up(spec)
+        except Exception:  # noqa: BLE001 - the real task reports any error
+            pass
+
+    threading.Thread(target=run, name="hystcomp-warm-up", daemon=True).start()
 
 
 def _in_dask_worker() -> bool:
@@ -115,11 +219,12 @@ def _in_dask_worker() -> bool:
     return True
 
 
-def _run(spec: dict[str, Any]) -> dict[str, Any]:
+def _run(spec: dict[str, Any], identified: tuple[Any, dict] | None, keep: bool = True
+         ) -> dict[str, Any]:
     from ..simulate import simulate
     from ..tuning import crossover_pso, evaluate_gains, pso
 
-    prob = _problem(*(spec[k] for k in _PLANT_KEYS))
+    prob = _problem(problem_key(spec), identified, keep)
     if spec["method"] == "hand":
         gains, cost, nit, nfev = prob["hand"], evaluate_gains(prob["objective"], prob["hand"]), 0, 1
     else:
