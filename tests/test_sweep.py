@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
+import threading
 import tomllib
 from pathlib import Path
 
@@ -329,3 +331,96 @@ def test_grid_values_and_setup_seeds_reach_the_problem(tmp_path):
         # the validation run has its own noise seed: unchanged by the tuning run's seeds
         if key == "plant_seed":
             assert [o["validation_seed"] for o in other] == [r["validation_seed"] for r in rows]
+
+
+#: Two problems (temperature factors) of four tasks each; a noise level no other test uses,
+#: so no worker holds these problems yet.
+SHARED = {
+    "study": {"name": "shared", "seed": 5, "replicates": 2},
+    "grid": {"method": ["pso", "hand"], "n_operators": 16, "noise_rms": [0.0007],
+             "temperature_factor": [0.9, 1.0]},
+    "setup": {"samples": 300, "particles": 4, "iterations": 1},
+}
+
+
+def _identifications() -> int:
+    """Problems this process identified (run on the workers)."""
+    from hystcomp.studies import task
+
+    return task._identified.cache_info().misses
+
+
+def test_cluster_identifies_each_problem_once_and_resumes(cluster, tmp_path):
+    study = Study.from_dict(SHARED)
+    serial = sweep(study, tmp_path / "serial", workers=0, progress=False)
+    out, seen = tmp_path / "dask", []
+
+    def stop_after_three(row):
+        seen.append(row["task"])
+        if len(seen) == 3:
+            raise KeyboardInterrupt
+
+    with distributed.Client(cluster) as client:
+        before = sum(client.run(_identifications).values())
+        with pytest.raises(KeyboardInterrupt):
+            sweep(study, out, scheduler=cluster.scheduler_address, progress=False,
+                  callback=stop_after_three)
+        res = sweep(study, out, scheduler=cluster.scheduler_address, progress=False)
+        after = sum(client.run(_identifications).values())
+    # the interrupted run identified the two problems once each; the resumed one found them
+    # in the workers' caches, or identified the ones whose tasks were all left once more
+    assert 2 <= after - before <= 4
+    assert res.resumed == 3 and res.ran == 5
+    assert res.rows == serial.rows
+    assert res.files["csv"].read_bytes() == serial.files["csv"].read_bytes()
+
+
+def test_a_task_given_its_identification_equals_the_task_alone():
+    task = importlib.import_module("hystcomp.studies.task")
+    spec = Study.from_dict(SHARED).tasks()[0]
+    task._PROBLEMS.clear()
+    task._identified.cache_clear()
+    alone = run_task(spec)
+    identified = task.identify_problem(spec)
+    task._PROBLEMS.clear()
+    task._identified.cache_clear()
+    assert run_task(spec, identified) == alone
+    assert task._identified.cache_info().misses == 0  # not identified again
+    assert run_task(spec, None) == alone  # the problem is reused: the same row
+
+
+def test_warm_up_leaves_no_problem_behind_and_uses_one_thread(monkeypatch):
+    task = importlib.import_module("hystcomp.studies.task")
+    spec = Study.from_dict(SHARED).tasks()[0]
+    task._PROBLEMS.clear()
+    task._identified.cache_clear()
+    monkeypatch.delenv(THREADS_ENV, raising=False)
+    previous = set_num_threads(None)
+    try:
+        task.warm_up(spec)
+        assert task._PROBLEMS == {} and task._identified.cache_info().currsize == 0
+        assert get_num_threads() == 1
+        set_num_threads(None)
+        monkeypatch.setenv(THREADS_ENV, "3")  # a worker's own setting is kept
+        task.warm_up(spec)
+        assert get_num_threads() == 3
+    finally:
+        set_num_threads(previous)
+
+
+def test_start_warm_up_returns_at_once_and_drops_errors(monkeypatch):
+    task = importlib.import_module("hystcomp.studies.task")
+    release, calls = threading.Event(), []
+
+    def slow(spec):
+        calls.append(spec)
+        release.wait(10)
+        raise RuntimeError("dropped")
+
+    monkeypatch.setattr(task, "warm_up", slow)
+    task.start_warm_up({"task": 7})
+    [thread] = [t for t in threading.enumerate() if t.name == "hystcomp-warm-up"]
+    assert thread.is_alive() and thread.daemon  # still waiting: the call has returned
+    release.set()
+    thread.join(10)
+    assert not thread.is_alive() and calls == [{"task": 7}]
