@@ -268,7 +268,9 @@ def sweep(study: Study | str | Path, out: str | Path, *, scheduler: str | None =
     -----
     Each task is a pure function of its specification (seeds from the study seed and the task
     index, :mod:`hystcomp.studies.study`), so the table does not depend on the scheduler, the
-    number of workers, the completion order or interruptions.
+    number of workers, the completion order or interruptions. On dask, each problem is
+    identified by one task, whose result its tasks receive, and every worker first compiles
+    its kernels in the background (:func:`~hystcomp.studies.task.start_warm_up`).
     """
     from tqdm import tqdm
 

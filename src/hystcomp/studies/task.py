@@ -19,9 +19,15 @@ worker bitwise equal. The swarm evaluations (:func:`hystcomp.simulate_batch`) sp
 particles over :func:`hystcomp.simulate.get_num_threads` threads: all cores in a serial run,
 one thread in a dask worker (the workers are the parallelism there; a thread pool per worker
 would put two threads on every core), unless ``HYSTCOMP_NUM_THREADS`` is set in the worker's
-environment. Thread counts do not change a result. A worker process keeps the last few
-problems it built (identification is the costly part) and reuses them, which cannot change a
-result because the objective rewinds its noise generator before every evaluation.
+environment. Thread counts do not change a result. A process keeps the last few problems it
+built (identification is the costly part) and reuses them, which cannot change a result
+because the objective rewinds its noise generator before every evaluation.
+
+The identification (:func:`identify_problem`: the inverse and the tuning plant's noise state
+after its excitation run) depends on :func:`problem_key` only, so a sweep on dask runs it once
+per problem and passes it to the problem's tasks; a task given it builds the same problem as a
+task that identifies (bitwise: the same weights and noise state). :func:`start_warm_up`
+compiles a process's kernels in the background on a small copy of a task.
 """
 
 from __future__ import annotations
