@@ -385,7 +385,9 @@ def test_a_task_given_its_identification_equals_the_task_alone():
     task._PROBLEMS.clear()
     task._identified.cache_clear()
     assert run_task(spec, identified) == alone
-    assert task._identified.cache_info().misses == 0  # not identified again
+    # a process holding the problem hands out its identification without identifying
+    assert task.identify_problem(spec) is identified
+    assert task._identified.cache_info().misses == 0
     assert run_task(spec, None) == alone  # the problem is reused: the same row
 
 

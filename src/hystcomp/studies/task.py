@@ -108,8 +108,12 @@ def identify_problem(spec: dict[str, Any]) -> tuple[Any, dict]:
     """
     from threadpoolctl import threadpool_limits
 
+    key = problem_key(spec)
+    built = _PROBLEMS.get(key)
+    if built is not None:  # a problem this process built: no second identification
+        return built["identified"]
     with threadpool_limits(limits=1):
-        return _identified(problem_key(spec))
+        return _identified(key)
 
 
 #: The last problems built in this process (identification is the costly part), newest last.
@@ -138,8 +142,8 @@ def _problem(key: tuple, identified: tuple[Any, dict] | None, keep: bool = True
                     if point["disturbance"] > 0 else None)
     hand = tuple(cfg["pid"]["hand_tuned"])
     template = make_hybrid(cfg, inverse, hand, actuator.input_range)
-    prob = {"cfg": cfg, "template": template, "reference": reference,
-            "interference": interference, "hand": hand,
+    prob = {"cfg": cfg, "identified": identified, "template": template,
+            "reference": reference, "interference": interference, "hand": hand,
             "bounds": gain_bounds(cfg), "init_spread": cfg["tuning"]["init_spread"],
             "objective": closed_loop_objective(actuator, template, reference, interference)}
     if not keep:
