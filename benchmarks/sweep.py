@@ -3,32 +3,34 @@ plain processes, each run a fresh process as a user starts it.
 
 The study is ``--study`` (default ``examples/compare_tuners.toml``, the 20-seed tuner
 comparison: 40 swarm tunings and 20 hand-tuned runs on one identified 2000-operator inverse;
-``--iterations`` overrides its swarm iterations). Each run is a new Python process, timed
-from its start to its exit (imports, numba compilation, identification and the table and plot
-included), into a fresh output folder:
+``--iterations`` overrides its swarm iterations). Cold runs: each a new Python process into a
+fresh output folder, timed from its start until its table and plot are written (imports,
+numba compilation, identification included):
 
-1. ``serial``: ``hystcomp.sweep(study, out, workers=0)``, the call of
-   ``hystcomp sweep STUDY --serial``: the tasks one after another in this process, each swarm
-   evaluation (:func:`hystcomp.simulate_batch`) split over ``os.cpu_count()`` threads;
-2. ``serial, 1 thread``: the same with ``HYSTCOMP_NUM_THREADS=1``, i.e. one core, which is
-   what one worker does;
+1. ``serial, all threads``: ``hystcomp.sweep(study, out, workers=0)``, the call of
+   ``hystcomp sweep STUDY --serial``: the tasks one after another, each swarm evaluation
+   (:func:`hystcomp.simulate_batch`) split over ``os.cpu_count()`` threads;
+2. ``serial, 1 thread``: the same with ``HYSTCOMP_NUM_THREADS=1``: one core, as one worker;
 3. ``2-worker LocalCluster``: :func:`hystcomp.studies.runner.local_cluster` (2 processes of
-   one thread, as ``hystcomp sweep STUDY`` starts) and ``sweep(study, out,
-   scheduler=<its address>)``; the cluster start-up is reported separately, the wall time
-   includes it;
+   one thread, as ``hystcomp sweep STUDY`` starts them; its start-up is included and printed)
+   and ``sweep(study, out, scheduler=<its address>)``;
 4. ``two plain processes``: the tasks handed one at a time to a ``multiprocessing`` pool of
-   two spawned processes of one thread each (:func:`hystcomp.studies.run_task`, no dask),
-   then the table and the plot as a sweep writes them: the ceiling of any 2-process run of
-   this study on this machine.
+   two spawned one-thread processes (:func:`hystcomp.studies.run_task`, no dask; each process
+   identifies and compiles for itself), then the table and plot as a sweep writes them.
 
-Every process identifies the study's plants and compiles the composed kernels on its first
-task (the per-process cost printed from run 4): a serial run pays it once, two workers each
-pay it at the same time, so it does not shrink with the workers, and the speed-up of a study
-with one shared plant stays below the machine's ratio for independent work. The tables of runs
-1-4 must be identical (checked). Speed-ups are wall-time ratios from the same invocation;
-"cores" is CPU time (the process and its children) over wall time. On a machine shared with
-other work the wall times and speed-ups mean little (Linux's autogroup scheduling caps this
-session at its share of the cores): the load average is printed beside every run.
+Warm runs: runs 2 and 3 then sweep the next study (seed + 1, half the replicates, the same
+plant) in the same process / on the same cluster, whose processes hold the identified plant
+and the compiled kernels: what a running cluster (``--scheduler``) gives from the second
+study on.
+
+Every process compiles the composed kernels once (each worker its own), and a study's plant is
+identified once in a serial run and once (on one worker) on dask: these fixed costs do not
+shrink with the workers, and a serial run already spreads its swarm evaluations over both
+cores, so on 2 cores the cold speed-up of this one-plant study stays well below 2. All tables
+must be identical (checked). Speed-ups are wall-time ratios from the same invocation; "cores"
+is CPU time (the process and its workers) over wall time. On a machine shared with other work
+the wall times mean little (Linux's autogroup scheduling caps this session at its share of
+the cores): the load average is printed beside every run.
 
 Run: ``PYTHONPATH=src python benchmarks/sweep.py [--study FILE] [--iterations N]``.
 """
@@ -71,9 +73,11 @@ def _child_init() -> None:
 
 
 def _second(study: Study) -> Study:
-    """The study with the next seed: new swarm and validation seeds, the same plants."""
+    """The next study: the next seed (new swarm and validation seeds, the same plants) and half
+    the replicates."""
     doc = study.to_dict()
     doc["study"]["seed"] += 1
+    doc["study"]["replicates"] = max(1, doc["study"]["replicates"] // 2)
     return Study.from_dict(doc)
 
 
@@ -190,8 +194,8 @@ def main() -> None:
             extra = (f"  (cluster start-up {r['startup']:.1f} s included)"
                      if mode == "cluster" else "")
             _line(_RUNS[mode], r["wall"], r["cold_cpu"], r["load"], extra)
-    print("warm: the next study (seed + 1, the same plant) in the same process / on the same "
-          "cluster")
+    print(f"warm: the next study ({len(_second(study).tasks())} tasks: seed + 1, half the "
+          "replicates, the same plants) in the same process / on the same cluster")
     for mode in ("single", "cluster"):
         r = res[mode]
         _line(_RUNS[mode], r["warm_wall"], r["warm_cpu"], r["load"], "")
@@ -200,13 +204,12 @@ def main() -> None:
     assert res["single"]["warm_rows"] == res["cluster"]["warm_rows"], "warm tables differ"
     first = res["plain"]["first_task"]
     print(f"tables identical (cold: four runs of {len(rows[0])} rows; warm: two)")
-    print(f"per process until its first task ended: {first[0]:.1f} s / {first[-1]:.1f} s "
-          "(numba compilation and identification, paid once by every process)")
+    print(f"plain processes until their first task ended: {first[0]:.1f} s / {first[-1]:.1f} s "
+          "(numba compilation and identification)")
     wall = {m: res[m]["wall"] for m in res}
     print(f"cold: 2-worker cluster vs serial          {wall['serial'] / wall['cluster']:5.2f}x")
     print(f"cold: 2-worker cluster vs 1-thread serial {wall['single'] / wall['cluster']:5.2f}x; "
-          f"two plain processes vs 1-thread serial {wall['single'] / wall['plain']:5.2f}x "
-          "(the ceiling of 2 processes)")
+          f"two plain processes vs 1-thread serial {wall['single'] / wall['plain']:5.2f}x")
     print(f"warm: 2-worker cluster vs 1-thread serial "
           f"{res['single']['warm_wall'] / res['cluster']['warm_wall']:5.2f}x")
 
