@@ -1,132 +1,222 @@
-"""Benchmark of hystcomp.sweep: the same study serially and on a 2-worker LocalCluster.
+"""Benchmark of hystcomp.sweep: one study serially, on a 2-worker LocalCluster, and on two
+plain processes, each run a fresh process as a user starts it.
 
-The study has ``--tasks`` tasks on the MSMA hybrid-control problem (``--operators``-operator
-identified inverse, ``--samples``-sample loop, N = 8, ``--iterations`` swarm iterations,
-methods alternating crossover PSO / classical PSO, 0.02 mm interference). ``--study``:
+The study is ``--study`` (default ``examples/compare_tuners.toml``, the 20-seed tuner
+comparison: 40 swarm tunings and 20 hand-tuned runs on one identified 2000-operator inverse;
+``--iterations`` overrides its swarm iterations). Cold runs: each a new Python process into a
+fresh output folder, timed from its start until its table and plot are written (imports,
+numba compilation, identification included):
 
-``monte-carlo`` (default)
-    a Monte Carlo over the plant: every task draws its own temperature factor in [0.85, 1]
-    and sensor noise in [0.5, 1.5] um, so it identifies its own inverse, tunes and validates;
-``shared-plant``
-    every task tunes on the same plant (temperature factor 1, 1 um noise), whose inverse each
-    process identifies once, before the timing.
+1. ``serial, all threads``: ``hystcomp.sweep(study, out, workers=0)``, the call of
+   ``hystcomp sweep STUDY --serial``: the tasks one after another, each swarm evaluation
+   (:func:`hystcomp.simulate_batch`) split over ``os.cpu_count()`` threads;
+2. ``serial, 1 thread``: the same with ``HYSTCOMP_NUM_THREADS=1``: one core, as one worker;
+3. ``2-worker LocalCluster``: :func:`hystcomp.studies.runner.local_cluster` (2 processes of
+   one thread, as ``hystcomp sweep STUDY`` starts them; its start-up is included and printed)
+   and ``sweep(study, out, scheduler=<its address>)``;
+4. ``two plain processes``: the tasks handed one at a time to a ``multiprocessing`` pool of
+   two spawned one-thread processes (:func:`hystcomp.studies.run_task`, no dask; each process
+   identifies and compiles for itself), then the table and plot as a sweep writes them.
 
-It runs, in this order, into fresh output folders:
+Warm runs: runs 2 and 3 then sweep the next study (seed + 1, half the replicates, the same
+plant) in the same process / on the same cluster, whose processes hold the identified plant
+and the compiled kernels: what a running cluster (``--scheduler``) gives from the second
+study on.
 
-1. serially in this process (``workers=0``), as a user runs it: each swarm evaluation
-   (:func:`hystcomp.simulate_batch`) is spread over ``os.cpu_count()`` threads, the rest of a
-   task (identification, the swarm's own code, the validation run) runs in one thread;
-2. the same serial run with one thread (:func:`hystcomp.simulate.set_num_threads`), i.e. one
-   core;
-3. on a 2-worker LocalCluster as ``sweep`` starts it
-   (:func:`hystcomp.studies.runner.local_cluster`: one thread per worker, the workers'
-   profiler off; a task on a worker runs its swarm evaluations in that one thread), timed
-   from the moment the cluster is up.
+Every process compiles the composed kernels once (each worker its own), and a study's plant is
+identified once in a serial run and once (on one worker) on dask: these fixed costs do not
+shrink with the workers, and a serial run already spreads its swarm evaluations over both
+cores, so on 2 cores the cold speed-up of this one-plant study stays well below 2. All tables
+must be identical (checked). Speed-ups are wall-time ratios from the same invocation; "cores"
+is CPU time (the process and its workers) over wall time. On a machine shared with other work
+the wall times mean little (Linux's autogroup scheduling caps this session at its share of
+the cores): the load average is printed beside every run.
 
-Before the timed part this process and every worker run a two-task sweep of another seed
-with zero iterations (imports, numba compilation, the table and plot code; for
-``shared-plant`` also the identification), and the per-process cache of identified problems
-is emptied before each timed run of ``monte-carlo``, so both sides identify every plant. The
-tables must be identical (checked). The speed-ups are time ratios from the same run; "cores"
-is CPU time (this process, or the workers) over wall time. On a machine shared with other
-work the figures are noisy and the speed-up falls; the script prints the load average. With
-Linux's autogroup scheduling (``/proc/sys/kernel/sched_autogroup_enabled``) a busy process in
-another session caps this one at its share of the cores whatever its thread count: all three
-runs then show about the same "cores" and the speed-ups drop to about 1.
-
-Run: ``PYTHONPATH=src python benchmarks/sweep.py [--study monte-carlo] [--tasks 12]
-[--samples 5000] [--iterations 10] [--operators 500]``.
+Run: ``PYTHONPATH=src python benchmarks/sweep.py [--study FILE] [--iterations N]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import multiprocessing
 import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 from _common import machine
 
-from hystcomp.simulate import get_num_threads, set_num_threads
-from hystcomp.studies import Study, run_task, sweep
-from hystcomp.studies import task as task_module
+from hystcomp.simulate import THREADS_ENV
+from hystcomp.studies import Study, load_study, run_task, sweep
+from hystcomp.studies import runner
 from hystcomp.studies.runner import local_cluster
 
+_HERE = Path(__file__).resolve()
+_RUNS = {"serial": "serial, all threads (--serial)", "single": "serial, 1 thread",
+         "cluster": "2-worker LocalCluster", "plain": "two plain processes (no dask)"}
 
-def _study(kind: str, tasks: int, samples: int, iterations: int, operators: int,
-           seed: int) -> Study:
-    doc = {"study": {"name": "bench", "seed": seed, "replicates": tasks // 2},
-           "grid": {"method": ["crossover-pso", "pso"], "n_operators": [operators]},
-           "setup": {"samples": samples, "iterations": iterations, "disturbance": 0.02}}
-    if kind == "monte-carlo":
-        doc["monte_carlo"] = {"temperature_factor": [0.85, 1.0], "noise_rms": [0.0005, 0.0015]}
+
+def _child_task(spec: dict) -> tuple[dict, int, float, float]:
+    """A pool process's task: (row, pid, wall seconds since the process started, CPU s)."""
+    row = run_task(spec)
+    return row, os.getpid(), time.perf_counter() - _STARTED[0], time.process_time()
+
+
+_STARTED = [time.perf_counter()]
+
+
+def _child_init() -> None:
+    _STARTED[0] = time.perf_counter()
+
+
+def _second(study: Study) -> Study:
+    """The next study: the next seed (new swarm and validation seeds, the same plants) and half
+    the replicates."""
+    doc = study.to_dict()
+    doc["study"]["seed"] += 1
+    doc["study"]["replicates"] = max(1, doc["study"]["replicates"] // 2)
     return Study.from_dict(doc)
 
 
-def _timed(study: Study, out: Path, **kwargs) -> tuple[float, float, list]:
-    """(wall s, CPU s of this process, rows) of one sweep."""
-    w0, c0 = time.perf_counter(), time.process_time()
-    res = sweep(study, out, progress=False, **kwargs)
-    return time.perf_counter() - w0, time.process_time() - c0, res.rows
+def _warm(info: dict, run, cpu) -> None:
+    """Time ``run()`` (the second study) into ``info``: wall s, ``cpu()`` s, rows."""
+    w0, c0 = time.perf_counter(), cpu()
+    info["warm_rows"] = run().rows
+    info["warm_wall"], info["warm_cpu"] = time.perf_counter() - w0, cpu() - c0
 
 
-def _process_time() -> float:
-    return time.process_time()
+def _child(mode: str, study: Study, out: Path) -> dict:
+    """Run ``mode`` (a key of ``_RUNS``) in this fresh process; returns what the parent prints:
+    the rows, ``cold_end`` (``time.perf_counter()``, a system-wide clock, when the study's
+    table was written) and ``cold_cpu`` (CPU s of this process and its workers by then).
+
+    ``single`` and ``cluster`` then run the second study (:func:`_second`) in the same
+    process or on the same cluster, which hold its identified plants and compiled kernels.
+    """
+    info: dict = {}
+    again = Path(f"{out}-warm")
+    if mode in ("serial", "single"):
+        info["rows"] = sweep(study, out, workers=0, progress=False).rows
+        info["cold_end"], info["cold_cpu"] = time.perf_counter(), time.process_time()
+        if mode == "single":
+            _warm(info, lambda: sweep(_second(study), again, workers=0, progress=False),
+                  time.process_time)
+    elif mode == "cluster":
+        from dask.distributed import Client
+
+        t0 = time.perf_counter()
+        with local_cluster(2) as cluster, Client(cluster) as client:
+            info["startup"] = time.perf_counter() - t0
+
+            def cpu() -> float:
+                return time.process_time() + sum(client.run(time.process_time).values())
+
+            address = cluster.scheduler_address
+            info["rows"] = sweep(study, out, scheduler=address, progress=False).rows
+            info["cold_end"], info["cold_cpu"] = time.perf_counter(), cpu()
+            _warm(info, lambda: sweep(_second(study), again, scheduler=address, progress=False),
+                  cpu)
+    else:
+        ctx = multiprocessing.get_context("spawn")
+        with ctx.Pool(2, initializer=_child_init) as pool:
+            done = list(pool.imap_unordered(_child_task, study.tasks(), chunksize=1))
+        rows = sorted((d[0] for d in done), key=lambda r: r["task"])
+        out.mkdir(parents=True)  # the table and the plot, as a sweep writes them
+        runner._write_table(out, rows)
+        runner._plot(out, study, rows)
+        info["rows"], info["cold_end"] = rows, time.perf_counter()
+        first: dict[int, float] = {}
+        cpu: dict[int, float] = {}
+        for _, pid, wall, used in sorted(done, key=lambda d: d[2]):
+            first.setdefault(pid, wall)
+            cpu[pid] = max(cpu.get(pid, 0.0), used)
+        info["cold_cpu"] = time.process_time() + sum(cpu.values())
+        info["first_task"] = sorted(first.values())
+    return info
+
+
+def _run(mode: str, doc: dict, tmp: Path) -> dict:
+    """Run ``mode`` in a fresh interpreter; adds the wall seconds from its start to its
+    ``cold_end`` and the load average."""
+    env = dict(os.environ)
+    if mode == "serial":
+        env.pop(THREADS_ENV, None)
+    else:
+        env[THREADS_ENV] = "1"
+    spec = tmp / f"{mode}.json"
+    spec.write_text(json.dumps(doc))
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, str(_HERE), "--child", mode, str(spec),
+                           str(tmp / mode)], env=env, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"{mode} run failed:\n{proc.stderr}")
+    info = json.loads((tmp / f"{mode}.info.json").read_text())
+    info["wall"] = info["cold_end"] - t0
+    info["load"] = os.getloadavg()[0]
+    return info
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--study", choices=("monte-carlo", "shared-plant"),
-                        default="monte-carlo")
-    parser.add_argument("--tasks", type=int, default=12)
-    parser.add_argument("--samples", type=int, default=5000)
-    parser.add_argument("--iterations", type=int, default=10)
-    parser.add_argument("--operators", type=int, default=500)
+    parser.add_argument("--study", type=Path,
+                        default=_HERE.parent.parent / "examples" / "compare_tuners.toml")
+    parser.add_argument("--iterations", type=int, default=None,
+                        help="override the study's swarm iterations")
+    parser.add_argument("--child", nargs=3, metavar=("MODE", "STUDY_JSON", "OUT"),
+                        help=argparse.SUPPRESS)
     args = parser.parse_args()
-    from dask.distributed import Client
+    if args.child:
+        mode, spec, out = args.child
+        study = Study.from_dict(json.loads(Path(spec).read_text()))
+        info = _child(mode, study, Path(out))
+        Path(spec).with_suffix(".info.json").write_text(json.dumps(info))
+        return
 
+    study = load_study(args.study)
+    doc = study.to_dict()
+    if args.iterations is not None:
+        doc["setup"]["iterations"] = args.iterations
+        study = Study.from_dict(doc)
+    s = study.setup
     print(f"machine: {machine()}")
-    study = _study(args.study, args.tasks, args.samples, args.iterations, args.operators, 5)
-    warm = _study(args.study, 2, args.samples, 0, args.operators, 6)
-    if args.study == "shared-plant":  # the timed problem itself, identified once per process
-        warm = _study(args.study, 2, args.samples, 0, args.operators, 5)
-    print(f"study: {args.study}, {len(study.tasks())} tasks, {args.samples} samples, N = 8, "
-          f"{args.iterations} iterations, {args.operators}-operator inverse")
-    fresh = task_module._problem.cache_clear if args.study == "monte-carlo" else lambda: None
+    print(f"study: {args.study.name}, {len(study.tasks())} tasks, {s['samples']} samples, "
+          f"N = {s['particles']}, {s['iterations']} iterations, n_operators "
+          f"{study.grid['n_operators']}, methods {study.grid['method']}")
+    print("cold: each run a fresh process, timed from its start until its table is written")
+    print(f"{'run':34s} {'wall':>8s} {'CPU':>8s} {'cores':>6s}  load")
+    res = {}
     with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        sweep(warm, tmp / "warm", workers=0, progress=False)
-        threads = get_num_threads()
-        fresh()
-        serial, serial_cpu, rows_serial = _timed(study, tmp / "serial", workers=0)
-        previous = set_num_threads(1)
-        try:
-            fresh()
-            single, single_cpu, rows_single = _timed(study, tmp / "single", workers=0)
-        finally:
-            set_num_threads(previous)
-        t0 = time.perf_counter()
-        with local_cluster(2) as cluster:
-            startup = time.perf_counter() - t0
-            with Client(cluster) as client:
-                for address in client.scheduler_info()["workers"]:  # as tasks, like the sweep
-                    client.gather([client.submit(run_task, spec, workers=[address], pure=False)
-                                   for spec in warm.tasks()])
-                c0 = sum(client.run(_process_time).values())
-                parallel, _, rows_dask = _timed(study, tmp / "dask",
-                                                scheduler=cluster.scheduler_address)
-                dask_cpu = sum(client.run(_process_time).values()) - c0
-    assert rows_serial == rows_single == rows_dask, "serial and cluster tables differ"
-    load = os.getloadavg()
-    print(f"serial, {threads} threads (workers=0)    {serial:7.2f} s   "
-          f"{serial_cpu / serial:4.2f} cores")
-    print(f"serial, 1 thread               {single:7.2f} s   {single_cpu / single:4.2f} cores")
-    print(f"2-worker LocalCluster          {parallel:7.2f} s   {dask_cpu / parallel:4.2f} cores"
-          f"   (+ {startup:.1f} s cluster start-up, not included)")
-    print(f"speed-up vs serial             {serial / parallel:7.2f}x  (tables identical; load "
-          f"average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} on {os.cpu_count()} cores)")
-    print(f"speed-up vs 1-thread serial    {single / parallel:7.2f}x")
+        for mode in ("serial", "single", "cluster", "plain"):
+            res[mode] = r = _run(mode, doc, Path(tmp))
+            extra = (f"  (cluster start-up {r['startup']:.1f} s included)"
+                     if mode == "cluster" else "")
+            _line(_RUNS[mode], r["wall"], r["cold_cpu"], r["load"], extra)
+    print(f"warm: the next study ({len(_second(study).tasks())} tasks: seed + 1, half the "
+          "replicates, the same plants) in the same process / on the same cluster")
+    for mode in ("single", "cluster"):
+        r = res[mode]
+        _line(_RUNS[mode], r["warm_wall"], r["warm_cpu"], r["load"], "")
+    rows = [res[m]["rows"] for m in res]
+    assert all(r == rows[0] for r in rows), "the runs' tables differ"
+    assert res["single"]["warm_rows"] == res["cluster"]["warm_rows"], "warm tables differ"
+    first = res["plain"]["first_task"]
+    print(f"tables identical (cold: four runs of {len(rows[0])} rows; warm: two)")
+    print(f"plain processes until their first task ended: {first[0]:.1f} s / {first[-1]:.1f} s "
+          "(numba compilation and identification)")
+    wall = {m: res[m]["wall"] for m in res}
+    print(f"cold: 2-worker cluster vs serial          {wall['serial'] / wall['cluster']:5.2f}x")
+    print(f"cold: 2-worker cluster vs 1-thread serial {wall['single'] / wall['cluster']:5.2f}x; "
+          f"two plain processes vs 1-thread serial {wall['single'] / wall['plain']:5.2f}x")
+    print(f"warm: 2-worker cluster vs 1-thread serial "
+          f"{res['single']['warm_wall'] / res['cluster']['warm_wall']:5.2f}x")
+
+
+def _line(name: str, wall: float, cpu: float, load: float, extra: str) -> None:
+    print(f"{name:34s} {wall:7.2f}s {cpu:7.2f}s {cpu / wall:6.2f}  {load:4.1f}{extra}",
+          flush=True)
 
 
 if __name__ == "__main__":
