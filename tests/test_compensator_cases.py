@@ -13,8 +13,10 @@ from matplotlib.figure import Figure
 
 from hystcomp.control import InversionFreeFeedforward
 from hystcomp.models import PIModel
+from hystcomp.plants import MSMAActuator
 from hystcomp.studies.compensators import (CASES, COLUMNS, METHODS, Settings, compare,
-                                           feedforward_lag, figure, lag_samples, table)
+                                           feedforward_lag, figure, lag_samples, msma_lag,
+                                           onset_split, onset_window, table)
 
 
 def test_lag_samples_recovers_a_known_shift():
@@ -110,3 +112,26 @@ def test_what_each_plant_structure_implies(result):
         # stop-operator inverse cannot represent; the KP model of the same record can
         assert rows["inverse"]["open_loop"] < rows["paper"]["open_loop"]
         assert rows["inversion_free"]["open_loop"] < rows["paper"]["open_loop"]
+
+
+def test_onset_window_and_split_by_hand():
+    """r = 0..10: the lowest 10 % of the range is r <= 1 (samples 0 and 1); the error rate is
+    100 |e| / 10 in each window, and an explicit mask is used as given."""
+    r = np.arange(11.0)
+    e = np.array([0.5, -0.2, 0.0, 0.1, 0.0, -0.3, 0.0, 0.0, 0.0, 0.0, 0.2])
+    assert onset_window(r).tolist() == [True, True] + [False] * 9
+    assert onset_split(e, r) == pytest.approx((5.0, 3.0))
+    other = np.zeros(11, bool)
+    other[5] = True
+    assert onset_split(e, r, other) == pytest.approx((3.0, 5.0))
+
+
+@pytest.mark.parametrize("coil, mech, zeta, lag", [
+    (2e-3, 100.0, 0.5, 2e-3 + 1.0 / (200.0 * np.pi)),
+    (None, 100.0, 0.25, 0.5 / (200.0 * np.pi)),
+    (2e-3, None, 0.7, 2e-3),
+    (None, None, 0.7, 0.0)])
+def test_msma_lag_takes_every_setting_from_the_plant(coil, mech, zeta, lag):
+    """Coil time constant + 2 zeta / omega_n, each term only when that part is on."""
+    plant = MSMAActuator(coil_time_constant=coil, natural_frequency=mech, damping_ratio=zeta)
+    assert msma_lag(plant) == pytest.approx(lag, rel=1e-15, abs=0.0)

@@ -24,7 +24,7 @@ from hystcomp.reproduce.outputs import report_markdown
 from hystcomp.reproduce.oracle import OraclePlant
 from hystcomp.reproduce.setup import make_interference, make_plant
 from hystcomp.simulate import simulate
-from hystcomp.studies.compensators import COLUMNS, METHODS
+from hystcomp.studies.compensators import COLUMNS, METHODS, Replay
 
 ROWS = ("open_loop", "hybrid", "hybrid_disturbed")
 
@@ -284,3 +284,23 @@ def test_non_default_section_config_is_honoured(study):
                    InverseFeedforward(fit), ref)
     assert comp.result["rows"]["paper"]["open_loop"] == pytest.approx(
         sim.metrics["error_rate_percent"], rel=1e-12)
+
+
+def test_compensators_take_the_paper_chain_results_bitwise(study):
+    """The paper method's command and open-loop errors that the compensators section takes
+    from the paper chain are bitwise what the section computes without them: the paper
+    inverse's precomputed command, and its open loop on the section's plant, without and with
+    the section's interference."""
+    ref = study.reference.values
+    start = study.simulations["open_loop"].start
+    case = families.case(study.config, study.seeds["plant_noise"], ref, start,
+                         interference=study.interference.values)
+    replay = Replay(InverseFeedforward(study.fit.model), ref)
+    assert np.array_equal(replay.signal, study.compensation)
+    result = study.sections["compensators"].result
+    for key, dist in (("open_loop", None), ("open_loop_disturbed", case.disturbance())):
+        e = simulate(case.make(), replay, ref, dist, start=case.start).e
+        assert np.array_equal(e, study.simulations[key].e)
+        assert result["rows"]["paper"][key] == error_rate_percent(e, ref, start)
+    assert np.array_equal(result["signals"][("paper", "open_loop")],
+                          study.simulations["open_loop"].e)

@@ -146,12 +146,17 @@ def run(study) -> CompensatorsSection:
     case = families.case(cfg, seeds["plant_noise"], study.reference.values, start,
                          interference=study.interference.values)
     if s["paper_inverse"] == "reproduction":
-        paper = study.fit.model
+        # the paper chain already ran this inverse on this plant, reference and interference:
+        # its command and open-loop errors are the method's (bitwise what compare computes)
+        ident = Identified(fam.data, study.fit.model, fam.selection,
+                           paper_command=study.compensation,
+                           paper_open_loop={k: study.simulations[k].e
+                                            for k in ("open_loop", "open_loop_disturbed")})
     else:
-        paper = fit_inverse(cfg, fam.data).model
+        ident = Identified(fam.data, fit_inverse(cfg, fam.data).model, fam.selection)
     budget = Settings(n_particles=s["n_particles"], max_iter=s["max_iter"],
                       seed=seeds[NAME], substeps=s["substeps"], gain_swarm=s["gain_swarm"])
-    result = compare(case, budget, Identified(fam.data, paper, fam.selection))
+    result = compare(case, budget, ident)
     result["budget"] = [s["n_particles"], s["max_iter"]]
     result["seconds"] = time.perf_counter() - t0
     return CompensatorsSection(result, s["paper_inverse"])

@@ -44,10 +44,10 @@ from ..identification.selection import CANDIDATES, ModelSelection
 from ..metrics import tracking_metrics
 from ..models import KPModel, PIModel, PreisachModel
 from ..simulate import SimulationResult, simulate
-from ..studies.compensators import Case, Settings, select, shared_record
+from ..studies.compensators import Case, Settings, msma_lag, select, shared_record
 from .config import Rule
 from .oracle import OraclePlant
-from .setup import MECHANICS_FREQUENCY, make_interference, make_plant
+from .setup import make_interference, make_plant
 
 __all__ = ["RULES", "FamiliesSection", "inverse_loop", "interference_floor", "floor_distribution",
            "run", "settings", "check", "case"]
@@ -102,11 +102,10 @@ def check(cfg: dict[str, Any]) -> None:
 
 def case(cfg: dict[str, Any], noise_seed: int, reference: np.ndarray, start: int = 0,
          interference: np.ndarray | None = None) -> Case:
-    """The reproduction's MSMA as a :class:`~hystcomp.studies.compensators.Case` (its lag: coil
-    time constant plus 2 zeta / omega_n of the mechanics)."""
+    """The reproduction's MSMA as a :class:`~hystcomp.studies.compensators.Case` (its lag:
+    :func:`~hystcomp.studies.compensators.msma_lag` of the plant)."""
     p = cfg["plant"]
-    lag = p["coil_time_constant"] + (2 * 0.7 / (2 * np.pi * MECHANICS_FREQUENCY)
-                                     if p["mechanics"] else 0.0)
+    lag = msma_lag(make_plant(cfg, noise_seed))
     tc = cfg["tuning"]
     bounds = tuple(zip(tc["bounds_low"][:2], tc["bounds_high"][:2]))
     return Case("msma", lambda: make_plant(cfg, noise_seed), p["sample_time"], reference, lag,

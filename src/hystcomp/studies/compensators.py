@@ -61,9 +61,9 @@ from ..simulate import simulate
 from ..tuning import closed_loop_objective, pso
 
 __all__ = ["METHODS", "COLUMNS", "CASES", "Case", "Settings", "Identified", "Replay",
-           "shared_record", "select", "identify", "compare", "onset_split", "internal_model",
-           "lag_samples", "feedforward_lag", "substep_sweep", "explanation", "table",
-           "figure"]
+           "shared_record", "select", "identify", "compare", "onset_window", "onset_split",
+           "internal_model", "lag_samples", "feedforward_lag", "substep_sweep", "explanation",
+           "table", "figure", "msma_lag"]
 
 METHODS = ("paper", "inverse", "inversion_free")
 #: The table's error-rate columns (%).
@@ -165,12 +165,21 @@ class Settings:
 
 @dataclass
 class Identified:
-    """The shared record and what every method identified from it."""
+    """The shared record and what every method identified from it.
+
+    ``paper_command`` (the paper inverse's command over the case's reference) and
+    ``paper_open_loop`` (``"open_loop"`` / ``"open_loop_disturbed"`` -> the tracking error of
+    that command on the case's plant, without / with the case's interference, from
+    ``case.start``) are results another study already has (``hystcomp reproduce``'s paper
+    chain); :func:`compare` then uses them instead of computing them again.
+    """
 
     data: Dataset
     paper: Any
     selection: ModelSelection
     timings: dict[str, float] = field(default_factory=dict)
+    paper_command: np.ndarray | None = None
+    paper_open_loop: dict[str, np.ndarray] | None = None
 
 
 def shared_record(case: Case, settings: Settings) -> Dataset:
@@ -219,10 +228,12 @@ class Replay:
     open_loop = True
     tunable: tuple[str, ...] = ()
 
-    def __init__(self, feedforward, reference: np.ndarray) -> None:
+    def __init__(self, feedforward, reference: np.ndarray,
+                 signal: np.ndarray | None = None) -> None:
         self.feedforward = feedforward
         self.sample_time = getattr(feedforward, "sample_time", None)
-        self.signal = precompute(feedforward.kernel(), reference)
+        # signal: the commands already computed elsewhere (the same precompute)
+        self.signal = precompute(feedforward.kernel(), reference) if signal is None else signal
 
     def kernel(self) -> Kernel:
         """:func:`hystcomp.contract.playback` of the precomputed commands."""
@@ -235,7 +246,8 @@ def _pso(objective, bounds, settings: Settings):
                max_iter=settings.max_iter, seed=settings.seed)
 
 
-def _feedforwards(case: Case, paper, model, settings: Settings) -> dict:
+def _feedforwards(case: Case, ident: Identified, settings: Settings) -> dict:
+    model = ident.selection.model
     lo, hi = case.make().input_range
     ifree = InversionFreeFeedforward(model, 1.0, sample_time=case.sample_time,
                                      input_range=(lo, hi), substeps=settings.substeps)
@@ -243,9 +255,8 @@ def _feedforwards(case: Case, paper, model, settings: Settings) -> dict:
     if settings.gain_swarm:
         f = closed_loop_objective(case.make(), ifree, case.reference, start=case.start)
         gain = float(_pso(f, [(0.0, ifree.gain_limit)], settings).x[0])
-    inverse = InverseFeedforward(model.inverse(), initial_state=model.inverse_state())
-    return {"paper": Replay(InverseFeedforward(paper), case.reference),
-            "inverse": Replay(inverse, case.reference),
+    return {"paper": Replay(InverseFeedforward(ident.paper), case.reference, ident.paper_command),
+            "inverse": Replay(InverseFeedforward.from_model(model), case.reference),
             "inversion_free": ifree.with_gain(gain)}
 
 
@@ -265,12 +276,20 @@ def _tune_pi(ff, case: Case, lo: float, hi: float, settings: Settings) -> np.nda
     return _pso(pi_only, case.pi_bounds, settings).x
 
 
-def onset_split(e: np.ndarray, r: np.ndarray) -> tuple[float, float]:
-    """The error rate ``100 max|e| / range(r)`` over the samples where ``r`` is in the lowest
-    10 % of its range (the onset window), and over the others: the larger is the error rate."""
-    low = r <= r.min() + 0.1 * np.ptp(r)
+def onset_window(r: np.ndarray) -> np.ndarray:
+    """The samples where ``r`` is in the lowest 10 % of its range (the onset window), as a
+    boolean mask."""
+    return r <= r.min() + 0.1 * np.ptp(r)
+
+
+def onset_split(e: np.ndarray, r: np.ndarray,
+                low: np.ndarray | None = None) -> tuple[float, float]:
+    """The error rate ``100 max|e| / range(r)`` over the onset window ``low`` (default
+    :func:`onset_window` of ``r``), and over the other samples: the larger is the error rate."""
+    low = onset_window(r) if low is None else low
     rate = 100.0 * np.abs(e) / np.ptp(r)
     return float(rate[low].max()), float(rate[~low].max())
+
 
 def internal_model(ifree: InversionFreeFeedforward, reference: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray]:
@@ -325,9 +344,9 @@ def feedforward_lag(ifree: InversionFreeFeedforward, inverse_command: np.ndarray
     r = reference[start:]
     u, yhat = internal_model(ifree, reference)
     u, yhat, inv = u[start:], yhat[start:], inverse_command[start:]
-    low = r <= r.min() + 0.1 * np.ptp(r)
+    low = onset_window(r)
     max_lag = max(1, r.size // 20)
-    model_onset, model_elsewhere = onset_split(r - yhat, r)
+    model_onset, model_elsewhere = onset_split(r - yhat, r, low)
     du = np.abs(u - inv)
     return {"lag_onset_samples": lag_samples(u, inv, max_lag, where=low),
             "lag_elsewhere_samples": lag_samples(u, inv, max_lag, where=~low),
@@ -400,10 +419,11 @@ def compare(case: Case, settings: Settings | None = None,
     settings = settings or Settings()
     t0 = time.perf_counter()
     ident = identified if identified is not None else identify(case, settings)
-    model = ident.selection.model
     lo, hi = case.make().input_range
-    ffs = _feedforwards(case, ident.paper, model, settings)
+    ffs = _feedforwards(case, ident, settings)
     r, d = case.reference, case.disturbance()
+    known = {("paper", k): e for k, e in (ident.paper_open_loop or {}).items()}
+    low = onset_window(r[case.start:])
     rows, signals = {}, {}
     for name in METHODS:
         gains = _tune_pi(ffs[name], case, lo, hi, settings)
@@ -411,12 +431,14 @@ def compare(case: Case, settings: Settings | None = None,
         for label, ctl in (("open_loop", ffs[name]),
                            ("hybrid", _hybrid(ffs[name], gains, case, lo, hi))):
             for dist_label, dist in (("", None), ("_disturbed", d)):
-                res = simulate(case.make(), ctl, r, dist, start=case.start)
-                row[label + dist_label] = error_rate_percent(res.e, r, case.start)
+                e = known.get((name, label + dist_label))
+                if e is None:
+                    e = simulate(case.make(), ctl, r, dist, start=case.start).e
+                row[label + dist_label] = error_rate_percent(e, r, case.start)
                 if not dist_label:
-                    signals[(name, label)] = res.e
+                    signals[(name, label)] = e
         row["hybrid_onset"], row["hybrid_elsewhere"] = onset_split(
-            signals[(name, "hybrid")][case.start:], r[case.start:])
+            signals[(name, "hybrid")][case.start:], r[case.start:], low)
         rows[name] = row
     ifree, inverse_command = ffs["inversion_free"], ffs["inverse"].signal
     return {"plant": case.name, "model": ident.selection.best, "rows": rows,
@@ -516,12 +538,22 @@ def figure(result: dict):
 
 
 # -- the cases ----------------------------------------------------------------------------------
+def msma_lag(plant: MSMAActuator) -> float:
+    """The lag (s) of an MSMA actuator's linear dynamics: the coil time constant plus
+    ``2 zeta / omega_n`` of the mechanical mode (the group delay at low frequency of
+    ``omega_n^2 / (s^2 + 2 zeta omega_n s + omega_n^2)``), each 0 when switched off."""
+    lag = plant.coil_time_constant or 0.0
+    if plant.natural_frequency is not None:
+        lag += 2 * plant.damping_ratio / (2 * np.pi * plant.natural_frequency)
+    return lag
+
+
 def msma_case() -> Case:
     """The default MSMA actuator (seed 11), the paper's 1 Hz one-sided reference over 0.9 mm."""
     ts = 1e-4
     ref = one_sided_sinusoid(0.45, 1.0, ts, 1.0, offset=0.45).values[:10_000]
     return Case("msma", lambda: MSMAActuator(sample_time=ts, seed=11), ts, ref,
-                1e-3 + 2 * 0.7 / (2 * np.pi * 400.0), ((0.0, 2.0), (0.0, 2000.0)), 36)
+                msma_lag(MSMAActuator(sample_time=ts)), ((0.0, 2.0), (0.0, 2000.0)), 36)
 
 
 def bouc_wen_case() -> Case:
