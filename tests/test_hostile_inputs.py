@@ -578,3 +578,40 @@ def test_interrupt_reproduce_quick(tmp_path, sig, delay):
     assert waited < 5.0
     assert "Traceback" not in err and len(err.strip().splitlines()) <= 1, err
     assert list(tmp_path.iterdir()) == []
+
+
+def _workers_of(pid: int) -> list[int]:
+    """The sections workers (``hystcomp.reproduce._worker``) started by process ``pid``."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        try:
+            argv = (proc / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if any(b"hystcomp.reproduce._worker" in a for a in argv) and str(pid).encode() in argv:
+            found.append(int(proc.name))
+    return found
+
+
+@pytest.mark.parametrize("sig,delay", [(signal.SIGINT, 0.0), (signal.SIGTERM, 0.0),
+                                       (signal.SIGINT, 1.5), (signal.SIGTERM, 4.0)])
+def test_interrupt_reproduce_with_a_sections_worker(tmp_path, sig, delay):
+    """The same with the sections in a second process (``--workers 2``), before it starts and
+    while both run: exit 130 / 143, one line, no traceback (the worker prints nothing),
+    nothing written, and the worker ends with the main process."""
+    proc = _spawn(["reproduce", "--quick", "--workers", "2", "--out", "res"], tmp_path)
+    _wait_until_hystcomp_runs(proc.pid)
+    time.sleep(delay)
+    proc.send_signal(sig)
+    try:
+        _, err = proc.communicate(timeout=10)
+    finally:
+        proc.kill()
+    err = err.decode()
+    assert proc.returncode == 128 + sig, (proc.returncode, err)
+    assert "Traceback" not in err and len(err.strip().splitlines()) <= 1, err
+    assert list(tmp_path.iterdir()) == []
+    deadline = time.monotonic() + 5
+    while _workers_of(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _workers_of(proc.pid) == []

@@ -80,8 +80,14 @@ def quick_study(quick_reproduction):
 
 
 def test_quick_study_is_deterministic_and_feedback_helps(quick_study):
-    again = run_study(load_config(quick=True))
+    # again, with the families and compensators sections in a second process (the fixture ran
+    # them all in this one): bitwise the same results, every stage announced once, and the
+    # timings in the serial run's order
+    stages = []
+    again = run_study(load_config(quick=True), stages.append, workers=2)
     assert json.dumps(results_dict(quick_study)) == json.dumps(results_dict(again))
+    assert len(stages) == len(set(stages)) == len(quick_study.timings) == 8
+    assert list(again.timings) == list(quick_study.timings)
     sims = quick_study.simulations
     assert set(sims) == set(SCENARIOS)
     for disturbed in ("", "_disturbed"):
@@ -205,3 +211,18 @@ def test_drift_section_adaptive_beats_fixed_under_drift(quick_study):
     w = drift.weights
     slopes = w[:, 0:1] + np.cumsum(w[:, -2:0:-1], axis=1)
     assert np.all(slopes > 0.0)
+
+
+def test_workers_default_and_limits(monkeypatch):
+    """None: the second process for the full run on 2 or more cores only; 1 and 2 as given;
+    anything else refused naming the parameter."""
+    from hystcomp.reproduce.pipeline import _concurrent
+
+    monkeypatch.setattr("os.sched_getaffinity", lambda pid: {0, 1})
+    assert _concurrent(None, quick=False) and not _concurrent(None, quick=True)
+    assert _concurrent(2, quick=True) and not _concurrent(1, quick=False)
+    monkeypatch.setattr("os.sched_getaffinity", lambda pid: {0})
+    assert not _concurrent(None, quick=False)
+    for bad in (0, 3, True, 2.0):
+        with pytest.raises(ValidationError, match="workers of run_study must be"):
+            _concurrent(bad, quick=False)

@@ -23,7 +23,12 @@ from ._settings import quick as quick_env
               "(they are kept; one named like an output is still refused).")
 @click.option("--quick", is_flag=True, help="A reduced run (fewer operators and iterations); "
               f"also selected by {QUICK_ENV}=1.")
-def reproduce(config_path: Path | None, out: Path, force: bool, quick: bool) -> None:
+@click.option("--workers", type=click.IntRange(1, 2), default=None, help="1: every section "
+              "in this process; 2: the families and compensators sections in a second process "
+              "beside the paper chain (bitwise the same results). Default: 2 for the full run "
+              "on at least 2 cores, 1 with --quick.")
+def reproduce(config_path: Path | None, out: Path, force: bool, quick: bool,
+              workers: int | None) -> None:
     """Reproduce the paper (Zhou et al. 2016) on the MSMA actuator: figures, results, report.
 
     Writes figures 3, 7-18 and the PSO convergence plot, results.json, report.md (this run
@@ -46,7 +51,7 @@ def reproduce(config_path: Path | None, out: Path, force: bool, quick: bool) -> 
             bar.set_postfix_str(stage)
             bar.update(1)
 
-        study = run_study(cfg, advance)
+        study = run_study(cfg, advance, workers=workers)
         write_outputs(study, out, advance, written)
     res = study.simulations
     click.echo(f"{'scenario':24s} {'error rate':>11s} {'MSE [mm^2]':>12s} {'max|e| [mm]':>12s}")

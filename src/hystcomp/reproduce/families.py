@@ -31,6 +31,7 @@ actuator); the paper's simulation has no sensor noise.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -43,6 +44,7 @@ from ..datasets import Dataset
 from ..identification.selection import CANDIDATES, ModelSelection
 from ..metrics import tracking_metrics
 from ..models import KPModel, PIModel, PreisachModel
+from ..signals import Disturbance, Signal
 from ..simulate import SimulationResult, simulate
 from ..studies.compensators import Case, Settings, msma_lag, select, shared_record
 from .config import Rule
@@ -50,7 +52,7 @@ from .oracle import OraclePlant
 from .setup import make_interference, make_plant
 
 __all__ = ["RULES", "FamiliesSection", "inverse_loop", "interference_floor", "floor_distribution",
-           "run", "settings", "check", "case"]
+           "run", "compute", "with_paper_method", "settings", "check", "case"]
 
 NAME = "families"
 #: (row, reproduction scenario of the paper's method, interference?)
@@ -209,6 +211,8 @@ class FamiliesSection:
     floor: dict[str, float]
     floor_seeds: dict[str, Any]
     seconds: float
+    #: the sensor noise every run saw (the true displacement is the measured output minus it)
+    noise: np.ndarray
 
     def results(self) -> dict[str, Any]:
         """The section's entry in ``results.json``."""
@@ -318,11 +322,21 @@ def run(study) -> FamiliesSection:
     """Run the section on a finished paper study (its plant settings, seeds, reference,
     interference and simulations); stored in ``study.sections["families"]``."""
     t0 = time.perf_counter()
-    cfg, seeds = study.config, study.seeds
+    part = compute(study.config, study.seeds, study.reference, study.interference,
+                   study.simulations["open_loop"].start)
+    return with_paper_method(part, study.simulations, time.perf_counter() - t0)
+
+
+def compute(cfg: dict[str, Any], seeds: dict[str, int], reference: Signal,
+            interference: Disturbance, start: int) -> FamiliesSection:
+    """The section without the paper's method: record, selection, the best model's and the
+    oracle's runs and the floors. It needs only the paper study's inputs (effective config,
+    seeds, reference, interference, metrics start), not its results, so it can run beside the
+    paper chain; :func:`with_paper_method` adds the paper's column."""
+    t0 = time.perf_counter()
     s = settings(cfg)
     ts = cfg["plant"]["sample_time"]
-    ref = study.reference
-    start = study.simulations["open_loop"].start
+    ref = reference
 
     def plant():
         return make_plant(cfg, seeds["plant_noise"])
@@ -345,22 +359,37 @@ def run(study) -> FamiliesSection:
     best_reach = reachable_range(best) if isinstance(best, (KPModel, PreisachModel)) else None
     sims: dict[tuple[str, str], SimulationResult] = {}
     rows: dict[str, dict[str, Any]] = {}
-    for name, paper_scenario, disturbed in ROWS:
-        d = study.interference if disturbed else None
+    for name, _, disturbed in ROWS:
+        d = interference if disturbed else None
         # the open loop is the same loop with zero gains (u = H^-1[r]): one compiled loop each
         g = gains.get(name, (0.0, 0.0, 0.0))
         best_ctl = inverse_loop(best_ff, g, ts, u_range, best_reach, tf)
         oracle_ctl = inverse_loop(identity, g, ts, oracle_range, oracle_range, tf)
-        sims[(name, "paper_method")] = study.simulations[paper_scenario]
         sims[(name, "best")] = simulate(plant(), best_ctl, ref, d, start=start)
         sims[(name, "oracle")] = simulate(OraclePlant(plant()), oracle_ctl, ref, d, start=start)
-        rows[name] = {col: _metrics(sims[(name, col)], noise) for col in COLUMNS}
-        rows[name]["paper"] = {"error_rate_percent": PAPER[name]}
+        rows[name] = {col: _metrics(sims[(name, col)], noise) for col in ("best", "oracle")}
     # the stroke: the hysteresis output at the ends of the input range (the oracle's range)
-    floor = interference_floor(ref.values, study.interference.values, oracle_range, start)
+    floor = interference_floor(ref.values, interference.values, oracle_range, start)
     dist = floor_distribution(cfg, ref.values, oracle_range, s["floor_seeds"], start)
     return FamiliesSection(data, selection, gains, tf, rows, sims, floor, dist,
-                           time.perf_counter() - t0)
+                           time.perf_counter() - t0, noise)
+
+
+def with_paper_method(part: FamiliesSection, simulations: dict[str, SimulationResult],
+                      seconds: float | None = None) -> FamiliesSection:
+    """:func:`compute`'s section with the paper's method added: the reproduction's scenarios
+    of :data:`ROWS` from ``simulations`` (the paper study's), in every row's first column;
+    ``seconds`` replaces the section's time when given."""
+    sims: dict[tuple[str, str], SimulationResult] = {}
+    rows: dict[str, dict[str, Any]] = {}
+    for name, paper_scenario, _ in ROWS:
+        paper = simulations[paper_scenario]
+        sims[(name, "paper_method")] = paper
+        sims.update({(name, col): part.simulations[(name, col)] for col in ("best", "oracle")})
+        rows[name] = {"paper_method": _metrics(paper, part.noise), **part.rows[name],
+                      "paper": {"error_rate_percent": PAPER[name]}}
+    return dataclasses.replace(part, rows=rows, simulations=sims,
+                               seconds=part.seconds if seconds is None else seconds)
 
 
 def figure(section: FamiliesSection):

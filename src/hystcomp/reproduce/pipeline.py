@@ -9,6 +9,9 @@ interference. :func:`run_study` returns a :class:`Study` holding every result;
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -16,12 +19,14 @@ from typing import Any
 
 import numpy as np
 
+from .._validation import as_int
 from ..control import HybridController, InverseFeedforward
 from ..display import RichDisplay
 from ..identification import FitResult
 from ..signals import Disturbance, Signal
 from ..simulate import SimulationResult, simulate
 from ..tuning import TuningResult, closed_loop_objective, crossover_pso, pso
+from ._worker import SectionsWorker
 from .drift import run_drift
 from .setup import gain_bounds, identify, make_hybrid, make_interference, make_plant, make_reference
 
@@ -106,16 +111,50 @@ def _seeds(root: int) -> dict[str, int]:
     return {n: int(c.generate_state(1)[0]) for n, c in zip(names, children)}
 
 
-def run_study(config: dict[str, Any], progress: Callable[[str], None] | None = None) -> Study:
+def _concurrent(workers: int | None, quick: bool) -> bool:
+    """Whether the sections run in a second process: ``workers`` 1 or 2; None: 2 for the full
+    run when this process may use at least 2 cores, 1 for the quick run (mostly compilation,
+    which the second process would repeat for the kernels both use)."""
+    if workers is None:
+        cores = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                 else os.cpu_count() or 1)
+        workers = 2 if cores >= 2 and not quick else 1
+    return as_int(workers, "workers", "run_study", low=1, high=2) == 2
+
+
+def run_study(config: dict[str, Any], progress: Callable[[str], None] | None = None, *,
+              workers: int | None = None) -> Study:
     """Run the whole study for a validated configuration (see :func:`load_config`).
 
     ``progress(stage)`` is called at the start of each stage. Every simulation uses a fresh
     plant with the same noise seed, so all scenarios see the same sensor noise, and the same
     seeds give the same numbers.
+
+    ``workers=2`` runs the ``families`` and ``compensators`` sections in a second process
+    beside the paper chain and the drift section (:mod:`hystcomp.reproduce._worker`), with
+    bitwise the same results as ``workers=1`` (all in this process); by default 2 for the full
+    run on at least 2 cores, 1 for the quick run.
     """
     cfg = _effective(config)
+    concurrent = _concurrent(workers, cfg["quick"])
     say = progress or (lambda stage: None)
     seeds = _seeds(cfg["seed"])
+    ts = cfg["plant"]["sample_time"]
+    rc = cfg["reference"]
+    start = int(round(cfg["metrics"]["skip_periods"] / rc["frequency"] / ts))
+    with contextlib.ExitStack() as stack:
+        worker = (stack.enter_context(SectionsWorker(cfg, seeds, start)) if concurrent
+                  else None)
+        return _run(cfg, seeds, start, say, worker)
+
+
+#: The stage names of :attr:`Study.timings`, in the order of the serial run.
+_SECTION_STAGES = {"families": "model families beside the paper's method and the floor",
+                   "compensators": "compensators: paper, best inverse, inversion-free"}
+
+
+def _run(cfg: dict[str, Any], seeds: dict[str, int], start: int, say: Callable[[str], None],
+         worker: SectionsWorker | None) -> Study:
     ts = cfg["plant"]["sample_time"]
     timings: dict[str, float] = {}
 
@@ -132,8 +171,6 @@ def run_study(config: dict[str, Any], progress: Callable[[str], None] | None = N
 
     reference = make_reference(cfg)
     interference = make_interference(cfg, seeds["interference"])
-    rc = cfg["reference"]
-    start = int(round(cfg["metrics"]["skip_periods"] / rc["frequency"] / ts))
     study = Study(cfg, seeds, data, fit, reference, interference,
                   compensation=inverse(reference.values), timings=timings)
 
@@ -150,6 +187,9 @@ def run_study(config: dict[str, Any], progress: Callable[[str], None] | None = N
     run("open_loop", InverseFeedforward(inverse))
     run("open_loop_disturbed", InverseFeedforward(inverse))
     timings["open_loop"] = time.perf_counter() - t0
+    if worker is not None:  # what the compensators section takes from the paper chain
+        worker.send_paper(dataclasses.replace(study, simulations=dict(study.simulations),
+                                              timings={}))
 
     hand = cfg["pid"]["hand_tuned"]
     tc = cfg["tuning"]
@@ -177,13 +217,26 @@ def run_study(config: dict[str, Any], progress: Callable[[str], None] | None = N
     timings["hybrid"] = time.perf_counter() - t0
     from . import compensators, families
 
-    for section, stage in ((families, "model families beside the paper's method and the floor"),
-                           (compensators, "compensators: paper, best inverse, inversion-free")):
-        say(stage)
-        study.sections[section.NAME] = section.run(study)
-        timings[section.NAME] = study.sections[section.NAME].seconds
-    say("drift: fixed against adaptive inverse")
-    t0 = time.perf_counter()
-    study.drift = run_drift(cfg, data, seeds["plant_noise"])
-    timings["drift"] = time.perf_counter() - t0
+    def drift() -> None:
+        say("drift: fixed against adaptive inverse")
+        t0 = time.perf_counter()
+        study.drift = run_drift(cfg, data, seeds["plant_noise"])
+        timings["drift"] = time.perf_counter() - t0
+
+    if worker is None:
+        for section in (families, compensators):
+            say(_SECTION_STAGES[section.NAME])
+            study.sections[section.NAME] = section.run(study)
+            timings[section.NAME] = study.sections[section.NAME].seconds
+        drift()
+        return study
+    drift()  # in this process while the worker finishes the sections
+    say(_SECTION_STAGES[families.NAME])
+    study.sections[families.NAME] = families.with_paper_method(worker.families(),
+                                                               study.simulations)
+    say(_SECTION_STAGES[compensators.NAME])
+    study.sections[compensators.NAME] = worker.compensators()
+    for name in (families.NAME, compensators.NAME, "drift"):  # the serial run's order
+        timings[name] = (study.sections[name].seconds if name in study.sections
+                         else timings.pop(name))
     return study
