@@ -1,4 +1,5 @@
-"""Time of ``hystcomp reproduce``, cold and warm, stage by stage.
+"""Time of ``hystcomp reproduce``, cold and warm, stage by stage, with the sections in this
+process and in a second one.
 
 Each run is a fresh Python process that imports hystcomp, runs the study
 (:func:`hystcomp.reproduce.run_study`: the paper chain of identification, open loop, both
@@ -8,16 +9,21 @@ report.md, inverse.json) into a temporary folder, as ``hystcomp reproduce --out 
 
 * cold: numba's cache in an empty temporary folder (``NUMBA_CACHE_DIR``), so every cached
   kernel compiles, as on a fresh clone; target <= 40 s on 2 cores;
-* warm: a second process on the same cache; target <= 20 s on 2 cores.
+* warm: a second process on the same cache; target <= 20 s on 2 cores;
+* ``workers`` 1: every section in the one process; 2 (the command's default for the full run
+  on 2 cores): the families and compensators sections in a second process beside the paper
+  chain and the drift section. Each setting gets its own cold cache.
 
 Printed per run: the wall time of the process (interpreter start-up and imports included),
-its CPU time (all threads, ``time.process_time`` at the end: unlike wall time it does not grow
-with the load of a shared machine; on 2 idle cores the wall time is at most the CPU time), and
-per stage the wall time as ``report.md``'s timings table records it (``Study.timings``) and
-the CPU time (between the pipeline's progress calls), plus the imports and the writing of the
-outputs.
+its CPU time (all threads of the main process plus the sections worker's; unlike wall time it
+does not grow with the load of a shared machine; on 2 idle cores the wall time is at least
+half the CPU time), per stage the wall time as ``report.md``'s timings table records it
+(``Study.timings``; the worker's stages: their time in the worker) and the main process's CPU
+time from the stage's progress call to the next (with the worker, the families and compensators
+rows are the main process waiting for it), plus the imports and the writing of the outputs;
+and whether results.json is the same in every run.
 
-Run: ``PYTHONPATH=src python benchmarks/reproduce.py [--warm-runs 1]``.
+Run: ``PYTHONPATH=src python benchmarks/reproduce.py [--warm-runs 1] [--workers 1 2]``.
 """
 
 from __future__ import annotations
@@ -34,33 +40,51 @@ from pathlib import Path
 TARGETS = {"cold": 40.0, "warm": 20.0}
 
 
-def child() -> None:
+#: the stage of Study.timings each progress message starts (by its first words)
+_STAGES = {"identification": "identification", "open-loop": "open_loop",
+           "tuning the PID gains: crossover": "crossover_pso",
+           "tuning the PID gains: classical": "pso", "hybrid control": "hybrid",
+           "model families": "families", "compensators": "compensators", "drift": "drift"}
+
+
+def child(workers: int) -> None:
     """One reproduction in this process; prints its timings as one JSON line."""
     t_start = time.perf_counter()
-    from hystcomp.reproduce import load_config, run_study, write_outputs
+    import hashlib
+    import resource
+
+    from hystcomp.reproduce import load_config, results_dict, run_study, write_outputs
 
     stages = {"imports": time.perf_counter() - t_start}
-    marks = [time.process_time()]  # CPU time at the start of each stage
-    cpu = {"imports": marks[0]}
-    study = run_study(load_config(), lambda stage: marks.append(time.process_time()))
-    marks.append(time.process_time())
+    cpu = {"imports": time.process_time()}
+    marks = []  # (stage, CPU time at its progress call)
+
+    def progress(message: str) -> None:
+        name = next(v for k, v in _STAGES.items() if message.startswith(k))
+        marks.append((name, time.process_time()))
+
+    study = run_study(load_config(), progress, workers=workers)
+    marks.append(("", time.process_time()))
     stages.update(study.timings)
-    cpu.update({name: b - a for name, a, b in zip(study.timings, marks[1:], marks[2:])})
+    cpu.update({name: b - a for (name, a), (_, b) in zip(marks, marks[1:])})
     t0, c0 = time.perf_counter(), time.process_time()
     with tempfile.TemporaryDirectory() as out:
         write_outputs(study, Path(out) / "results")
     stages["write_outputs"] = time.perf_counter() - t0
     cpu["write_outputs"] = time.process_time() - c0
+    worker = resource.getrusage(resource.RUSAGE_CHILDREN)
     res = {name: sim.metrics["error_rate_percent"] for name, sim in study.simulations.items()}
+    digest = hashlib.sha256(json.dumps(results_dict(study)).encode()).hexdigest()
     print(json.dumps({"stages": stages, "stages_cpu": cpu, "cpu": time.process_time(),
-                      "error_rate_percent": res}))
+                      "worker_cpu": worker.ru_utime + worker.ru_stime,
+                      "error_rate_percent": res, "results": digest}))
 
 
-def _run(cache_dir: str) -> dict:
+def _run(cache_dir: str, workers: int) -> dict:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, __file__, "--child"], env=env, check=True,
-                          capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, __file__, "--child", str(workers)], env=env,
+                          check=True, capture_output=True, text=True)
     doc = json.loads(proc.stdout.strip().splitlines()[-1])
     doc["wall"] = time.perf_counter() - t0
     return doc
@@ -69,29 +93,42 @@ def _run(cache_dir: str) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--warm-runs", type=int, default=1)
-    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--workers", type=int, nargs="+", choices=(1, 2), default=[1, 2])
+    parser.add_argument("--child", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        child()
+        child(args.child)
         return
     print(f"machine: {os.cpu_count()} cores, Python {sys.version.split()[0]}; "
           f"load average {os.getloadavg()[0]:.1f} at start")
-    with tempfile.TemporaryDirectory() as cache:
-        runs = [("cold", _run(cache))]
-        runs += [("warm", _run(cache)) for _ in range(args.warm_runs)]
-    names = list(runs[0][1]["stages"])
-    print(f"{'stage [s]':22s}" + "".join(f"{label + ' wall':>11s}{label + ' CPU':>11s}"
-                                         for label, _ in runs))
+    runs = []
+    for workers in args.workers:
+        with tempfile.TemporaryDirectory() as cache:
+            runs.append((f"cold w{workers}", "cold", _run(cache, workers)))
+            runs += [(f"warm w{workers}", "warm", _run(cache, workers))
+                     for _ in range(args.warm_runs)]
+    names = list(runs[0][2]["stages"])
+    print(f"{'stage [s]':16s}" + "".join(f"{label + ' wall':>14s}{label + ' CPU':>13s}"
+                                         for label, _, _ in runs))
     for name in names:
-        print(f"{name:22s}" + "".join(f"{doc['stages'][name]:11.2f}{doc['stages_cpu'][name]:11.2f}"
-                                      for _, doc in runs))
-    for label, doc in runs:
-        print(f"{label}: {doc['wall']:.1f} s wall, {doc['cpu']:.1f} s CPU "
-              f"(target <= {TARGETS[label]:.0f} s on 2 cores)")
-    rates = {tuple(sorted(doc["error_rate_percent"].items())) for _, doc in runs}
-    print("error rates [%] equal in every run:" if len(rates) == 1 else
-          "error rates [%] DIFFER between runs:",
-          ", ".join(f"{k} {v:.2f}" for k, v in runs[0][1]["error_rate_percent"].items()))
+        print(f"{name:16s}" + "".join(f"{doc['stages'][name]:14.2f}{doc['stages_cpu'][name]:13.2f}"
+                                      for _, _, doc in runs))
+    for label, kind, doc in runs:
+        print(f"{label}: {doc['wall']:.1f} s wall, {doc['cpu'] + doc['worker_cpu']:.1f} s CPU "
+              f"({doc['cpu']:.1f} main + {doc['worker_cpu']:.1f} worker; target <= "
+              f"{TARGETS[kind]:.0f} s wall on 2 cores)")
+    for kind in ("cold", "warm"):
+        walls = {label: doc["wall"] for label, k, doc in runs if k == kind}
+        if len(args.workers) == 2:
+            w1, w2 = (next(v for lab, v in walls.items() if lab.endswith(f"w{w}"))
+                      for w in (1, 2))
+            print(f"{kind}: workers 2 / workers 1 wall = {w2 / w1:.2f}")
+    print(f"load average {os.getloadavg()[0]:.1f} at the end")
+    rates = {tuple(sorted(doc["error_rate_percent"].items())) for _, _, doc in runs}
+    same = len({doc["results"] for _, _, doc in runs}) == 1
+    print(f"results.json {'identical' if same else 'DIFFERS'} in every run; error rates [%]"
+          f"{'' if len(rates) == 1 else ' DIFFER'}:",
+          ", ".join(f"{k} {v:.2f}" for k, v in runs[0][2]["error_rate_percent"].items()))
 
 
 if __name__ == "__main__":

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import re
 
 import numpy as np
 import pytest
@@ -10,7 +12,8 @@ import pytest
 from hystcomp.cli import main
 from hystcomp.errors import ConfigError, ValidationError
 from hystcomp.reproduce import (SCENARIOS, load_config, prepare_outputs, results_dict,
-                                run_study)
+                                run_study, write_outputs)
+from hystcomp.reproduce.figures import PAPER_STEMS, render
 from hystcomp.reproduce.outputs import MARKER, output_names
 
 
@@ -88,6 +91,7 @@ def test_quick_study_is_deterministic_and_feedback_helps(quick_study):
     assert json.dumps(results_dict(quick_study)) == json.dumps(results_dict(again))
     assert len(stages) == len(set(stages)) == len(quick_study.timings) == 8
     assert list(again.timings) == list(quick_study.timings)
+    assert set(again.rendered) <= set(PAPER_STEMS) and not quick_study.rendered
     sims = quick_study.simulations
     assert set(sims) == set(SCENARIOS)
     for disturbed in ("", "_disturbed"):
@@ -226,3 +230,25 @@ def test_workers_default_and_limits(monkeypatch):
     for bad in (0, 3, True, 2.0):
         with pytest.raises(ValidationError, match="workers of run_study must be"):
             _concurrent(bad, quick=False)
+
+
+def _svg_normalised(content: bytes) -> bytes:
+    """An SVG file without what matplotlib makes differ between two renders: the date and
+    the random ids of clip paths and markers."""
+    content = re.sub(rb"<dc:date>[^<]*</dc:date>", b"", content)
+    return re.sub(rb"\b[a-z][0-9a-f]{10}\b", b"ID", content)
+
+
+def test_prerendered_figures_are_written_as_rendered(quick_study, tmp_path):
+    """A figure in Study.rendered (what run_study draws while its worker finishes) is written
+    as it is; the others are drawn by write_outputs, the same files as render gives."""
+    first, second = PAPER_STEMS[:2]
+    files = render(first, quick_study)
+    again = render(first, quick_study)
+    assert files["png"] == again["png"]
+    assert _svg_normalised(files["svg"]) == _svg_normalised(again["svg"])
+    study = dataclasses.replace(quick_study, rendered={first: {"png": b"P", "svg": b"S"}})
+    write_outputs(study, tmp_path / "res")
+    assert (tmp_path / "res" / f"{first}.png").read_bytes() == b"P"
+    assert (tmp_path / "res" / f"{first}.svg").read_bytes() == b"S"
+    assert (tmp_path / "res" / f"{second}.png").read_bytes() == render(second, study)["png"]

@@ -107,6 +107,7 @@ class SectionsWorker:
             theirs.close()
         self._conn = Connection(ours.detach())
         self._conn.send((cfg, seeds, start))
+        self._received: dict[str, Any] = {}  # messages by kind, until taken
 
     def __enter__(self) -> "SectionsWorker":
         return self
@@ -128,17 +129,29 @@ class SectionsWorker:
         """The compensators section (waits for it)."""
         return self._receive("compensators")
 
-    def _receive(self, kind: str):
+    def busy(self) -> bool:
+        """Whether the worker is still computing (its last message has not arrived)."""
+        while "compensators" not in self._received and "error" not in self._received:
+            if not self._conn.poll():
+                return True
+            self._next()
+        return False
+
+    def _next(self) -> None:
         try:
             got, value = self._conn.recv()
         except (EOFError, OSError):
             code = self._process.wait()
-            raise WorkerError(f"the sections worker ended unexpectedly (exit code {code})"
-                              ) from None
-        if got == "error":
-            raise value
-        assert got == kind, (got, kind)
-        return value
+            got, value = "error", WorkerError(f"the sections worker ended unexpectedly (exit "
+                                              f"code {code})")
+        self._received[got] = value
+
+    def _receive(self, kind: str):
+        while kind not in self._received and "error" not in self._received:
+            self._next()
+        if "error" in self._received:
+            raise self._received["error"]
+        return self._received.pop(kind)
 
     def close(self) -> None:
         """End the worker (at once if it is still running) and close the connection."""

@@ -9,7 +9,8 @@ convergence plot (crossover vs classical).
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
+import io
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
@@ -128,6 +129,29 @@ _FIGURES.update(_section_figures())
 FIGURE_STEMS = tuple(_FIGURES)
 
 
+#: The stems of the figures that need only the paper chain and the drift section.
+PAPER_STEMS = tuple(stem for stem in _FIGURES if stem not in _section_figures())
+#: The formats every figure is written in.
+FORMATS = ("png", "svg")
+
+
 def all_figures(study) -> dict[str, object]:
     """Every figure of the reproduction, keyed by its file stem (:data:`FIGURE_STEMS`)."""
     return {stem: make(study) for stem, make in _FIGURES.items()}
+
+
+def render(stem: str, study) -> dict[str, bytes]:
+    """The figure ``stem`` of ``study`` as the file content of each of :data:`FORMATS`
+    (120 dpi), what ``savefig`` writes to a file."""
+    fig = _FIGURES[stem](study)
+    out = {}
+    for ext in FORMATS:
+        buf = io.BytesIO()
+        fig.savefig(buf, format=ext, dpi=120)
+        out[ext] = buf.getvalue()
+    return out
+
+
+def render_all(study, stems: Iterable[str] = FIGURE_STEMS) -> dict[str, dict[str, bytes]]:
+    """:func:`render` of each of ``stems``, keyed by stem."""
+    return {stem: render(stem, study) for stem in stems}

@@ -11,7 +11,7 @@ from .._atomic import OutputSet
 from .._version import __version__
 from ..errors import ValidationError
 from .drift import drift_markdown, drift_results
-from .figures import FIGURE_STEMS, all_figures
+from .figures import FIGURE_STEMS, FORMATS, render_all
 from .pipeline import SCENARIOS, Study
 
 #: Zhou et al. 2016, section 3: (error rate %, MSE) as printed (units not stated).
@@ -159,7 +159,7 @@ _MARKER_FORMAT = "hystcomp-reproduce-output"
 def output_names() -> list[str]:
     """The files :func:`write_outputs` writes (the figures as PNG and SVG, results.json,
     report.md, the identified inverse inverse.json and the marker :data:`MARKER`)."""
-    return ([f"{stem}.{ext}" for stem in FIGURE_STEMS for ext in ("png", "svg")]
+    return ([f"{stem}.{ext}" for stem in FIGURE_STEMS for ext in FORMATS]
             + ["results.json", "report.md", "inverse.json", MARKER])
 
 
@@ -229,15 +229,18 @@ def write_outputs(study: Study, out: str | Path, progress=None,
     outputs = prepare_outputs(out) if outputs is None else outputs
     say("writing figures and report")
     res = results_dict(study)
-    figures = all_figures(study)
+    # the figures run_study rendered while it waited for its sections worker, then the rest
+    figures = {**study.rendered,
+               **render_all(study, [s for s in FIGURE_STEMS if s not in study.rendered])}
     out = Path(out)
     with outputs:
-        for stem, fig in figures.items():
-            for ext in ("png", "svg"):
-                fig.savefig(outputs.stage(out / f"{stem}.{ext}"), format=ext, dpi=120)
+        for stem in FIGURE_STEMS:
+            for ext, content in figures[stem].items():
+                outputs.stage(out / f"{stem}.{ext}").write_bytes(content)
         outputs.stage(out / "results.json").write_text(json.dumps(res, indent=2) + "\n",
                                                        encoding="utf-8")
-        outputs.stage(out / "report.md").write_text(report_markdown(study, res, list(figures)),
+        outputs.stage(out / "report.md").write_text(report_markdown(study, res,
+                                                                    list(FIGURE_STEMS)),
                                                     encoding="utf-8")
         save_model(study.fit.model, outputs.stage(out / "inverse.json"), model_provenance(study))
         marker = {"format": _MARKER_FORMAT, "files": output_names()}

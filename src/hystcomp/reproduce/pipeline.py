@@ -28,6 +28,7 @@ from ..simulate import SimulationResult, simulate
 from ..tuning import TuningResult, closed_loop_objective, crossover_pso, pso
 from ._worker import SectionsWorker
 from .drift import run_drift
+from .figures import PAPER_STEMS, render
 from .setup import gain_bounds, identify, make_hybrid, make_interference, make_plant, make_reference
 
 __all__ = ["Study", "run_study", "SCENARIOS"]
@@ -66,6 +67,9 @@ class Study(RichDisplay):
     drift: Any = None  #: the drift section (:class:`hystcomp.reproduce.drift.DriftStudy`)
     #: extra sections (own modules): name -> section result with results() and report()
     sections: dict[str, Any] = field(default_factory=dict)
+    #: figures already rendered (file stem -> format -> file content): with a sections worker,
+    #: run_study renders the paper's figures while it waits; write_outputs renders the rest
+    rendered: dict[str, dict[str, bytes]] = field(default_factory=dict, repr=False)
 
     def _summary_rows(self) -> list[tuple[str, str, str]]:
         rows = []
@@ -133,7 +137,9 @@ def run_study(config: dict[str, Any], progress: Callable[[str], None] | None = N
     ``workers=2`` runs the ``families`` and ``compensators`` sections in a second process
     beside the paper chain and the drift section (:mod:`hystcomp.reproduce._worker`), with
     bitwise the same results as ``workers=1`` (all in this process); by default 2 for the full
-    run on at least 2 cores, 1 for the quick run.
+    run on at least 2 cores, 1 for the quick run. While the worker is still busy after the
+    drift section, the paper's figures are rendered into :attr:`Study.rendered` (which
+    :func:`~hystcomp.reproduce.write_outputs` writes instead of drawing them again).
     """
     cfg = _effective(config)
     concurrent = _concurrent(workers, cfg["quick"])
@@ -232,6 +238,11 @@ def _run(cfg: dict[str, Any], seeds: dict[str, int], start: int, say: Callable[[
         return study
     drift()  # in this process while the worker finishes the sections
     say(_SECTION_STAGES[families.NAME])
+    # while the worker is still busy, the paper's figures (write_outputs would draw them)
+    for stem in PAPER_STEMS:
+        if not worker.busy():
+            break
+        study.rendered[stem] = render(stem, study)
     study.sections[families.NAME] = families.with_paper_method(worker.families(),
                                                                study.simulations)
     say(_SECTION_STAGES[compensators.NAME])
