@@ -17,6 +17,7 @@ the main process.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import pickle
 import signal
@@ -28,6 +29,8 @@ import traceback
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
+
+from .. import _interrupt
 
 __all__ = ["SectionsWorker", "WorkerError"]
 
@@ -108,6 +111,7 @@ class SectionsWorker:
         self._conn = Connection(ours.detach())
         self._conn.send((cfg, seeds, start))
         self._received: dict[str, Any] = {}  # messages by kind, until taken
+        self._sending: threading.Thread | None = None
 
     def __enter__(self) -> "SectionsWorker":
         return self
@@ -118,8 +122,16 @@ class SectionsWorker:
     def send_paper(self, study) -> None:
         """What the compensators section takes from the paper chain: ``study`` (a
         :class:`~hystcomp.reproduce.pipeline.Study` with the identification and the open-loop
-        scenarios)."""
-        self._conn.send(study)
+        scenarios). Pickled here, sent from a thread: the worker reads it only when its
+        families section is done, and this process goes on meanwhile."""
+        content = pickle.dumps(study, protocol=pickle.HIGHEST_PROTOCOL)
+
+        def send() -> None:
+            with contextlib.suppress(OSError):  # closed: the run was left early
+                self._conn.send_bytes(content)
+
+        self._sending = threading.Thread(target=send, name="hystcomp-send", daemon=True)
+        self._sending.start()
 
     def families(self):
         """The families section without the paper's method (waits for it)."""
@@ -154,15 +166,20 @@ class SectionsWorker:
         return self._received.pop(kind)
 
     def close(self) -> None:
-        """End the worker (at once if it is still running) and close the connection."""
-        self._conn.close()
-        if self._process.poll() is None:
-            self._process.terminate()
-            try:
-                self._process.wait(_END_SECONDS)
-            except subprocess.TimeoutExpired:
-                self._process.kill()
-        self._process.wait()
+        """End the worker (at once if it is still running), then the sending thread (its
+        write fails once the worker is gone) and close the connection. A signal meanwhile is
+        recorded, not raised (:func:`hystcomp._interrupt.deferred`): this must finish."""
+        with _interrupt.deferred(raise_after=False):
+            if self._process.poll() is None:
+                self._process.terminate()
+                try:
+                    self._process.wait(_END_SECONDS)
+                except subprocess.TimeoutExpired:
+                    self._process.kill()
+            self._process.wait()
+            if self._sending is not None:
+                self._sending.join()
+            self._conn.close()
 
 
 def serve() -> None:

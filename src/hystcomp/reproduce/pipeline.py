@@ -195,7 +195,7 @@ def _run(cfg: dict[str, Any], seeds: dict[str, int], start: int, say: Callable[[
     timings["open_loop"] = time.perf_counter() - t0
     if worker is not None:  # what the compensators section takes from the paper chain
         worker.send_paper(dataclasses.replace(study, simulations=dict(study.simulations),
-                                              timings={}))
+                                              timings={}, tuning={}, sections={}))
 
     hand = cfg["pid"]["hand_tuned"]
     tc = cfg["tuning"]
