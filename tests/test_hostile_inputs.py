@@ -615,3 +615,10 @@ def test_interrupt_reproduce_with_a_sections_worker(tmp_path, sig, delay):
     while _workers_of(proc.pid) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert _workers_of(proc.pid) == []
+
+
+@pytest.mark.parametrize("value", ["0", "3", "two", "1.5"])
+def test_reproduce_refuses_bad_workers_before_work(tmp_path, value):
+    """--workers outside 1..2 (both sides) or not an integer: one line naming the option."""
+    assert_refused(tmp_path, ["reproduce", "--quick", "--workers", value, "--out", "res"],
+                   "--workers")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -117,12 +118,14 @@ def _seeds(root: int) -> dict[str, int]:
 
 def _concurrent(workers: int | None, quick: bool) -> bool:
     """Whether the sections run in a second process: ``workers`` 1 or 2; None: 2 for the full
-    run when this process may use at least 2 cores, 1 for the quick run (mostly compilation,
-    which the second process would repeat for the kernels both use)."""
+    run when this process may use at least 2 cores on a POSIX system with a Python executable
+    to start, 1 for the quick run (mostly compilation, which the second process would repeat
+    for the kernels both use)."""
     if workers is None:
         cores = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                  else os.cpu_count() or 1)
-        workers = 2 if cores >= 2 and not quick else 1
+        able = os.name == "posix" and bool(sys.executable)
+        workers = 2 if cores >= 2 and able and not quick else 1
     return as_int(workers, "workers", "run_study", low=1, high=2) == 2
 
 
