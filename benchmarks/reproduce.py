@@ -12,7 +12,9 @@ report.md, inverse.json) into a temporary folder, as ``hystcomp reproduce --out 
 * warm: a second process on the same cache; target <= 20 s on 2 cores;
 * ``workers`` 1: every section in the one process; 2 (the command's default for the full run
   on 2 cores): the families and compensators sections in a second process beside the paper
-  chain and the drift section. Each setting gets its own cold cache.
+  chain and the drift section. Each setting gets its own cache; the settings alternate (cold
+  w1, cold w2, warm w1, warm w2, ...), so a changing load falls on both alike, and each pair's
+  ratio is printed.
 
 Printed per run: the wall time of the process (interpreter start-up and imports included),
 its CPU time (all threads of the main process plus the sections worker's; unlike wall time it
@@ -20,7 +22,8 @@ does not grow with the load of a shared machine; on 2 idle cores the wall time i
 half the CPU time), per stage the wall time as ``report.md``'s timings table records it
 (``Study.timings``; the worker's stages: their time in the worker) and the main process's CPU
 time from the stage's progress call to the next (with the worker, the families and compensators
-rows are the main process waiting for it), plus the imports and the writing of the outputs;
+rows are the main process rendering the paper's figures while it waits for the worker, and
+waiting), plus the imports and the writing of the outputs;
 and whether results.json is the same in every run.
 
 Run: ``PYTHONPATH=src python benchmarks/reproduce.py [--warm-runs 1] [--workers 1 2]``.
@@ -29,6 +32,7 @@ Run: ``PYTHONPATH=src python benchmarks/reproduce.py [--warm-runs 1] [--workers 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import subprocess
@@ -102,11 +106,13 @@ def main() -> None:
     print(f"machine: {os.cpu_count()} cores, Python {sys.version.split()[0]}; "
           f"load average {os.getloadavg()[0]:.1f} at start")
     runs = []
-    for workers in args.workers:
-        with tempfile.TemporaryDirectory() as cache:
-            runs.append((f"cold w{workers}", "cold", _run(cache, workers)))
-            runs += [(f"warm w{workers}", "warm", _run(cache, workers))
-                     for _ in range(args.warm_runs)]
+    with contextlib.ExitStack() as stack:
+        # one cache per setting; the settings alternate, so a changing load hits both alike
+        caches = {w: stack.enter_context(tempfile.TemporaryDirectory()) for w in args.workers}
+        for i in range(1 + args.warm_runs):
+            kind = "warm" if i else "cold"
+            runs += [(f"{kind} w{w}" + (f" #{i}" if args.warm_runs > 1 and i else ""), kind,
+                      _run(caches[w], w)) for w in args.workers]
     names = list(runs[0][2]["stages"])
     print(f"{'stage [s]':16s}" + "".join(f"{label + ' wall':>14s}{label + ' CPU':>13s}"
                                          for label, _, _ in runs))
@@ -117,12 +123,10 @@ def main() -> None:
         print(f"{label}: {doc['wall']:.1f} s wall, {doc['cpu'] + doc['worker_cpu']:.1f} s CPU "
               f"({doc['cpu']:.1f} main + {doc['worker_cpu']:.1f} worker; target <= "
               f"{TARGETS[kind]:.0f} s wall on 2 cores)")
-    for kind in ("cold", "warm"):
-        walls = {label: doc["wall"] for label, k, doc in runs if k == kind}
-        if len(args.workers) == 2:
-            w1, w2 = (next(v for lab, v in walls.items() if lab.endswith(f"w{w}"))
-                      for w in (1, 2))
-            print(f"{kind}: workers 2 / workers 1 wall = {w2 / w1:.2f}")
+    if len(args.workers) == 2:  # consecutive runs of the two settings
+        for (la, _, a), (lb, _, b) in zip(runs[::2], runs[1::2]):
+            print(f"{lb} / {la}: wall {b['wall'] / a['wall']:.2f}, CPU "
+                  f"{(b['cpu'] + b['worker_cpu']) / (a['cpu'] + a['worker_cpu']):.2f}")
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
     rates = {tuple(sorted(doc["error_rate_percent"].items())) for _, _, doc in runs}
     same = len({doc["results"] for _, _, doc in runs}) == 1
