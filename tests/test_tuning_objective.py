@@ -247,5 +247,37 @@ def test_tune_robust_method(tmp_path, capsys):
     doc = json.loads((out / "tuning.json").read_text())
     # 5 restarts x 3 particles x (2 + 1) evaluations, then at most 150 for the polish (+1: x0)
     assert doc["method"] == "robust" and 45 <= doc["nfev"] <= 45 + 1 + 150
-    assert doc["best_cost"] == min(doc["best_history"]) <= doc["hand_cost"]
     assert all(lo <= g <= hi for g, (lo, hi) in zip(doc["best_gains"].values(), doc["bounds"]))
+    assert load_gains(out / "gains.json")["provenance"]["selection_noise_realisations"] == 64
+
+
+def test_tune_robust_ranks_on_other_noise(tmp_path, monkeypatch):
+    """--method robust passes a selection objective averaged over 64 noise realisations of a
+    stream of its own; the other methods pass none."""
+    import hystcomp.tuning as tuning
+    from hystcomp.cli.tune import _selection_noise
+
+    seen = {}
+    for name in ("robust", "pso"):
+        real = getattr(tuning, name)
+
+        def spy(*args, _real=real, _name=name, **kwargs):
+            seen[_name] = kwargs.get("selection")
+            return _real(*args, **kwargs)
+
+        monkeypatch.setattr(tuning, name, spy)
+    inv = msma_tuning_problem(n_operators=50, duration=0.02).inverse_model
+    model = save_model(inv, tmp_path / "model.json",
+                       {"role": "inverse", "output_range": [0.0, 0.9]})
+    for method in ("robust", "pso"):
+        argv = ["tune", "--model", str(model), "--method", method, "--particles", "2",
+                "--iterations", "1", "--duration", "0.02", "--seed", "3",
+                "--out", str(tmp_path / method)]
+        assert main(argv) == 0
+    assert seen["pso"] is None and callable(seen["robust"])
+    # the selection noise: its own stream, not the plant's (seed 1) nor another tuner seed's
+    draws = [_selection_noise(3).standard_normal(4), _selection_noise(4).standard_normal(4),
+             np.random.default_rng(1).standard_normal(4), np.random.default_rng(3)
+             .standard_normal(4)]
+    assert np.array_equal(draws[0], _selection_noise(3).standard_normal(4))
+    assert all(not np.array_equal(draws[0], other) for other in draws[1:])

@@ -124,6 +124,19 @@ def tune(plant_name, model_path, method, particles, iterations, seed, disturbanc
     click.echo(f"wrote {', '.join(names)} to {out_dir}")
 
 
+#: Noise realisations of the objective on which ``--method robust`` ranks its candidates.
+SELECTION_REALISATIONS = 64
+
+
+def _selection_noise(seed: int):
+    """The noise stream of the robust method's selection objective: spawned from the tuner's
+    seed under its own key, so it is independent of the tuning noise (the plant's seed 1) and
+    of the swarms' streams."""
+    import numpy as np
+
+    return np.random.default_rng(np.random.SeedSequence([seed, 0x5E1EC7]))
+
+
 @dataclass(frozen=True)
 class _Job:
     """The validated options of one ``hystcomp tune`` run."""
@@ -164,8 +177,12 @@ def _tune(loop, job: _Job, model_label, cfg, written, out_dir) -> None:
             bar.update(1)
             bar.set_postfix(best=f"{partial.fun:.3e}")
 
+        extra = {} if job.method != "robust" else {
+            "selection": closed_loop_objective(loop.plant, template, reference, d,
+                                               noise_realisations=SELECTION_REALISATIONS,
+                                               noise_seed=_selection_noise(job.seed))}
         result = optimiser(objective, hand, bounds, n_particles=job.particles,
-                           max_iter=job.iterations, seed=job.seed, callback=progress)
+                           max_iter=job.iterations, seed=job.seed, callback=progress, **extra)
     kp, ki, kd = (float(v) for v in result.x)
     iu, ou = loop.plant.input_unit, loop.plant.output_unit
     click.echo(f"{job.method} on {job.plant_name}: {result.nit} iterations, {result.nfev} "
@@ -179,6 +196,8 @@ def _tune(loop, job: _Job, model_label, cfg, written, out_dir) -> None:
                   "iterations": job.iterations, "model": str(model_label),
                   "best_cost_mse": _json_number(result.fun), "disturbance": job.disturbance,
                   "duration": job.duration}
+    if job.method == "robust":
+        provenance["selection_noise_realisations"] = SELECTION_REALISATIONS
     save_gains(written.stage(out_dir / "gains.json"), kp=kp, ki=ki, kd=kd, sample_time=ts,
                form=cfg["pid"]["form"], u_min=lo, u_max=hi, input_unit=iu, output_unit=ou,
                provenance=provenance)
