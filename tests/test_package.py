@@ -59,17 +59,3 @@ def test_docstring_examples(name):
     module = importlib.import_module(name)
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0
-
-
-def test_only_numbas_first_class_function_notice_is_filtered():
-    """A kernel taking a step function as an argument makes numba warn that first-class
-    function types are experimental; hystcomp filters that one message (nothing a user can act
-    on) and no other."""
-    code = ("import warnings, hystcomp._kernels\n"
-            "from numba.core.errors import NumbaExperimentalFeatureWarning as W\n"
-            "warnings.warn('First-class function type feature is experimental', W)\n"
-            "warnings.warn('another experimental feature', W)\n")
-    err = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stderr
-    assert "First-class function" not in err
-    assert "another experimental feature" in err

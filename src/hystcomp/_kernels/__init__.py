@@ -6,18 +6,9 @@ one-sample input, so streaming, batch and chunked evaluation are bitwise identic
 
 Composed kernels (a controller around a model's step, a loop around a plant's and a
 controller's step) close over their component steps and are generated as modules that numba
-caches on disk (:mod:`hystcomp._kernels.compose`). A kernel that took a step function as an
-argument would use numba's first-class function types, which numba flags as experimental each
-time it compiles one; none of this package's kernels does any more, but the message says nothing
-a user could act on, so it stays filtered here, for that message only.
+caches on disk (:mod:`hystcomp._kernels.compose`); no kernel takes a step function as an
+argument.
 """
-
-import warnings
-
-from numba.core.errors import NumbaExperimentalFeatureWarning
-
-warnings.filterwarnings("ignore", message="First-class function type feature is experimental",
-                        category=NumbaExperimentalFeatureWarning)
 
 
 def entry_point(step, *example_args):
