@@ -175,3 +175,25 @@ def test_bisection_inverse_of_a_kp_model_solves_the_forward():
     target = 0.2 + 0.1 * np.sin(np.linspace(0.0, 6.0, 80))
     u = kp.inverse(tolerance=1e-13)(target)
     np.testing.assert_allclose(kp(u), target, atol=1e-12)
+
+
+def test_source_key_follows_what_numbas_cache_checks(tmp_path):
+    """The generated modules' names change with a component file's path and time stamp, not
+    only its bytes: numba recompiles a component whose stamp or path changed, and its
+    compositions must then be compiled afresh beside it."""
+    a = tmp_path / "a" / "kernel.py"
+    b = tmp_path / "b" / "kernel.py"
+    for f in (a, b):
+        f.parent.mkdir()
+        f.write_text("x = 1\n")
+        os.utime(f, ns=(10**18, 10**18))
+    key = compose.source_key(a)
+    assert compose.source_key(a) == key  # deterministic
+    assert compose.source_key(b) != key  # same bytes and stamp, another installation
+    os.utime(a, ns=(10**18, 10**18 + 10**9))
+    assert compose.source_key(a) != key  # same bytes, touched
+    os.utime(a, ns=(10**18, 10**18))
+    assert compose.source_key(a) == key
+    a.write_text("x = 2\n")
+    os.utime(a, ns=(10**18, 10**18))
+    assert compose.source_key(a) != key  # same size and stamp, other bytes

@@ -10,9 +10,10 @@ module path as a global of that module, and returns that module's ``@njit(cache=
 function: numba's own disk cache then serves it to every later process.
 
 The generated module is named by a SHA-256 of its source (the closure's source, the import
-path of each component, the compile options), of the source of every module of this package
-and of the module of each component defined elsewhere, so a changed library or a changed
-component never loads an old compilation. A component that is itself a generated composition
+path of each component, the compile options) and of the path, time stamp and source of every
+module of this package and of the module of each component defined elsewhere
+(:func:`source_key`), so a changed library or a changed component never loads an old
+compilation, and a component compiled afresh never meets a composition compiled elsewhere. A component that is itself a generated composition
 is imported from its generated module (a composition of compositions). The file is written
 atomically (:func:`hystcomp._atomic.atomic_write_with`) with a fixed modification time, so
 processes that write the same file at once write identical bytes and identical time stamps
@@ -62,13 +63,29 @@ def cache_folder() -> Path:
     return Path(AppDirs(appname=FOLDER_NAME, appauthor=False).user_cache_dir)
 
 
+def source_key(path) -> bytes:
+    """What identifies a component's compiled code in numba's own cache: the file's resolved
+    path, its modification time and size (numba's cache index checks these), and its bytes.
+
+    A composition's generated module is named after this key of every component file, so
+    its cached compilation is found exactly while the components' own cached compilations
+    are: a component compiled afresh (another installation of the same sources, a touched
+    file) comes with its compositions compiled afresh in the same process. (numba's
+    compilation of a kernel and its reload from the cache can differ in the last bit where
+    ``fastmath`` lets it reassociate, so a cached composition over a freshly compiled
+    component could differ from that component's streaming step.)
+    """
+    path = Path(path).resolve()
+    st = path.stat()
+    return f"{path}\0{st.st_mtime_ns}\0{st.st_size}\0".encode() + path.read_bytes()
+
+
 @functools.cache
 def library_digest() -> str:
-    """SHA-256 over the name and source of every module of this package."""
+    """SHA-256 over :func:`source_key` of every module of this package."""
     h = hashlib.sha256()
     for path in sorted(Path(__file__).parent.glob("*.py")):
-        h.update(path.name.encode())
-        h.update(path.read_bytes())
+        h.update(source_key(path))
     return h.hexdigest()
 
 
@@ -143,14 +160,14 @@ def _global_names(code: types.CodeType) -> set[str]:
 
 
 def _component_source(module: str) -> bytes:
-    """Source of a component's module outside this package (generated ones: none needed, their
-    name holds their hash); raises OSError when it cannot be read."""
+    """:func:`source_key` of a component's module outside this package (generated ones: none
+    needed, their name holds their hash); raises OSError when it cannot be read."""
     if module.startswith(MODULE_PREFIX) or module.startswith(__package__ + "."):
         return b""
     path = getattr(sys.modules[module], "__file__", None)
     if path is None:
         raise OSError(f"module {module} has no source file")
-    return Path(path).read_bytes()
+    return source_key(path)
 
 
 def module_source(template: types.FunctionType, paths: dict[str, tuple[str, str]],
