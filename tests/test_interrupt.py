@@ -143,3 +143,31 @@ def test_watchdog_ends_a_process_stuck_in_a_c_call(tmp_path):
     assert _interrupt.GRACE_SECONDS <= waited < _interrupt.GRACE_SECONDS + 2.5
     assert err.decode().strip() == "hystcomp: interrupted by SIGINT; nothing was written"
     assert out == b"" and not leftover.exists()
+
+
+def test_a_failure_after_a_signal_is_reported_as_the_interrupt(capsys):
+    """An exception raised after a signal arrived (numba's compiler interrupted half-way then
+    fails to cache a kernel: "no compiled object yet") is the signal's consequence: exit 128 + n
+    with the one line; without a signal the same exception stays an internal failure."""
+    import importlib
+
+    import click
+
+    cli_main = importlib.import_module("hystcomp.cli.main")
+
+    @click.command("fail-after")
+    @click.option("--signal-first", is_flag=True)
+    def fail_after(signal_first):
+        if signal_first:
+            _interrupt.record(signal.SIGTERM)
+        raise RuntimeError("no compiled object yet")
+
+    cli_main.cli.add_command(fail_after)
+    try:
+        assert cli_main.main(["fail-after", "--signal-first"]) == 143
+        assert capsys.readouterr().err.strip() == (
+            "hystcomp: interrupted by SIGTERM; nothing was written")
+        with pytest.raises(RuntimeError, match="no compiled object"):
+            cli_main.main(["fail-after"])
+    finally:
+        cli_main.cli.commands.pop("fail-after")

@@ -33,13 +33,22 @@ class _Group(click.Group):
     def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
-        except (HystcompError, OSError) as exc:
-            raise click.UsageError(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
-        except MemoryError:
-            raise click.UsageError(f"out of memory; lower the problem size or set "
-                                   f"{ENV_MEMORY_LIMIT} to refuse such runs before they start")
         except _interrupt.Interrupted as exc:
             raise _Stopped() from exc
+        except Exception as exc:
+            if _interrupt.pending() is not None:
+                # any failure after a signal is its consequence (e.g. numba's compiler, left
+                # half-way by the interrupt, failing to cache a kernel): the interrupt is what
+                # is reported
+                raise _Stopped() from _interrupt.Interrupted(_interrupt.pending())
+            if isinstance(exc, (HystcompError, OSError)):
+                raise click.UsageError(str(exc).splitlines()[0] if str(exc)
+                                       else type(exc).__name__)
+            if isinstance(exc, MemoryError):
+                raise click.UsageError(f"out of memory; lower the problem size or set "
+                                       f"{ENV_MEMORY_LIMIT} to refuse such runs before they "
+                                       f"start")
+            raise
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
