@@ -559,3 +559,95 @@ def hysteretic_oscillator_step(x, params, state):
     state[1] = v
     state[2] = x
     return y
+
+
+# -- Duhem oscillator: m y'' + c y' + k y + z = u, dz/dt = f_s(z) dy/dt (section 17) ------------
+@njit(cache=True, inline="always")
+def duhem_slope(z, z_low, z_high, a):
+    """f(z) = sum_j a_j phi_j(z), phi_j the hat functions on the n = a.size knots spaced
+    uniformly from z_low to z_high: linear interpolation of a, z clipped to the knots (f is
+    a(0) below z_low and a(n-1) above z_high)."""
+    x = (min(z_high, max(z_low, z)) - z_low) / (z_high - z_low) * (a.size - 1)
+    i = min(int(x), a.size - 2)
+    return a[i] + (x - i) * (a[i + 1] - a[i])
+
+
+@njit(cache=True, inline="always")
+def _duhem_rate(z, v, z_low, z_high, rising, falling):
+    """dz/dt = f_s(z) v with f_+ of ``rising`` for v > 0, f_- of ``falling`` otherwise (at
+    v = 0 both give 0)."""
+    if v > 0.0:
+        return duhem_slope(z, z_low, z_high, rising) * v
+    return duhem_slope(z, z_low, z_high, falling) * v
+
+
+@njit(cache=True)
+def duhem_oscillator_step(x, params, state):
+    """Duhem oscillator m y'' + c y' + k y + z = u, dz/dt = f_s(z) y', over one sample.
+
+    ``params = (m, c, k, z_low, z_high, rising, falling, substeps, sample_time)``, f_+ and f_- the
+    :func:`duhem_slope` of ``rising`` and ``falling``; ``state = [y, y', u(k-1), z]``. The
+    input is linear between u(k-1) and u(k) = ``x``; ``substeps`` classical RK4 steps of
+    ``sample_time / substeps`` integrate (y, y', z), s = sign(y') at every stage. Returns y(k).
+    """
+    m, c, k, zl, zh, rising, falling, substeps, ts = params
+    check_state(state, 4)
+    y = state[0]
+    v = state[1]
+    u0 = state[2]
+    z = state[3]
+    du = (x - u0) / substeps
+    h = ts / substeps
+    for s in range(substeps):
+        ua = u0 + s * du
+        um = ua + 0.5 * du
+        ub = u0 + (s + 1) * du
+        a1 = (ua - c * v - k * y - z) / m
+        w1 = _duhem_rate(z, v, zl, zh, rising, falling)
+        y2 = y + 0.5 * h * v
+        v2 = v + 0.5 * h * a1
+        z2 = z + 0.5 * h * w1
+        a2 = (um - c * v2 - k * y2 - z2) / m
+        w2 = _duhem_rate(z2, v2, zl, zh, rising, falling)
+        y3 = y + 0.5 * h * v2
+        v3 = v + 0.5 * h * a2
+        z3 = z + 0.5 * h * w2
+        a3 = (um - c * v3 - k * y3 - z3) / m
+        w3 = _duhem_rate(z3, v3, zl, zh, rising, falling)
+        y4 = y + h * v3
+        v4 = v + h * a3
+        z4 = z + h * w3
+        a4 = (ub - c * v4 - k * y4 - z4) / m
+        w4 = _duhem_rate(z4, v4, zl, zh, rising, falling)
+        y += h * (v + 2.0 * v2 + 2.0 * v3 + v4) / 6.0
+        v += h * (a1 + 2.0 * a2 + 2.0 * a3 + a4) / 6.0
+        z += h * (w1 + 2.0 * w2 + 2.0 * w3 + w4) / 6.0
+    state[0] = y
+    state[1] = v
+    state[2] = x
+    state[3] = z
+    return y
+
+
+@njit(cache=True)
+def duhem_operator_step(x, params, state):
+    """The Duhem operator z[y] of a displacement: dz/dy = f_s(z), s = sign(y(k) - y(k-1)).
+
+    ``params = (z_low, z_high, rising, falling, substeps)``; ``state = [y(k-1), z]``. ``substeps``
+    classical RK4 steps in y integrate z from y(k-1) to y(k) = ``x`` (rate independent: only
+    the path of y counts). Returns z(k).
+    """
+    zl, zh, rising, falling, substeps = params
+    check_state(state, 2)
+    h = (x - state[0]) / substeps
+    a = rising if h > 0.0 else falling
+    z = state[1]
+    for _ in range(substeps):
+        g1 = duhem_slope(z, zl, zh, a)
+        g2 = duhem_slope(z + 0.5 * h * g1, zl, zh, a)
+        g3 = duhem_slope(z + 0.5 * h * g2, zl, zh, a)
+        g4 = duhem_slope(z + h * g3, zl, zh, a)
+        z += h * (g1 + 2.0 * g2 + 2.0 * g3 + g4) / 6.0
+    state[0] = x
+    state[1] = z
+    return z

@@ -11,7 +11,7 @@ from .estimators import BoundedLS, ConstrainedLS, check_regression
 from .families import fit_generalized_pi, fit_kp, fit_modified_pi, fit_preisach
 from .hammerstein import fit_hammerstein, fit_static_hammerstein
 from .history import estimate_history, history_state
-from .oscillator import fit_hysteretic_oscillator
+from .oscillator import fit_duhem_oscillator, fit_hysteretic_oscillator
 from .fit import FitResult, fit_inverse_pi, fit_model, fit_pi, threshold_grid
 from .pi_poly import fit_pi_poly
 from .rate_pi import fit_rate_pi
@@ -20,7 +20,8 @@ from .selection import ModelSelection, select_model
 
 __all__ = ["RWLS", "BoundedLS", "ConstrainedLS", "check_regression", "FitResult", "fit_model",
            "fit_pi", "fit_inverse_pi", "threshold_grid", "fit_pi_creep", "fit_rate_pi",
-           "fit_hammerstein", "fit_static_hammerstein", "fit_hysteretic_oscillator", "fit_pi_poly",
+           "fit_hammerstein", "fit_static_hammerstein", "fit_hysteretic_oscillator",
+           "fit_duhem_oscillator", "fit_pi_poly",
            "fit_modified_pi", "fit_generalized_pi", "fit_preisach", "fit_kp",
            "ModelSelection", "select_model", "FamilySelection", "select_family",
            "history_state", "estimate_history"]

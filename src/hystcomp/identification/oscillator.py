@@ -37,14 +37,15 @@ from .._kernels import models as _k
 from .._kernels.plants import simulate_kernel
 from .._validation import as_float, as_int, as_thresholds
 from ..errors import ValidationError
-from ..models import HystereticOscillatorModel, PIModel
-from ..models.oscillator import (MAX_COEFFICIENTS, _output_map, _output_map_coefficients,
+from ..models import DuhemOscillatorModel, HystereticOscillatorModel, PIModel
+from ..models.oscillator import (MAX_COEFFICIENTS, MAX_KNOTS, _output_map,
+                                 _output_map_coefficients,
                                  _rising_output_map)
 from ..plants import DEFAULT_SAMPLE_TIME
 from .families import _record, _result
 from .fit import FitResult, check_determined, threshold_grid
 
-__all__ = ["fit_hysteretic_oscillator"]
+__all__ = ["fit_hysteretic_oscillator", "fit_duhem_oscillator"]
 
 
 def _equation_error_start(u: np.ndarray, y: np.ndarray, thresholds: np.ndarray,
@@ -77,17 +78,60 @@ def _equation_error_start(u: np.ndarray, y: np.ndarray, thresholds: np.ndarray,
     return x
 
 
-class _OutputError:
-    """The free-run output error of the fitted rows ``[kf, k1)`` in ``x = (m, c, k, p, b)``,
-    the coefficients scaled: :math:`a = b /` ``scale``."""
+def _check_start(x: np.ndarray, owner: str) -> None:
+    """Refuse a least-squares start ``x = (m, c, k, ..)`` of a non-positive m, c or k."""
+    if not np.all(x[:3] > 0):
+        raise ValidationError(f"the least-squares start of {owner} must have a positive "
+                              f"mass, damping and stiffness; got {x[:3].tolist()!r}: check "
+                              f"the record (a force in, a displacement out), its sample_time "
+                              f"or the cutoff")
 
-    def __init__(self, thresholds: np.ndarray, u: np.ndarray, y: np.ndarray, kf: int, k1: int,
-                 substeps: int, sample_time: float, scale: np.ndarray) -> None:
-        self.r, self.u, self.y, self.scale = thresholds, u, y, scale
+
+class _FreeRun:
+    """The free-run output error of the fitted rows ``[kf, k1)``: a subclass gives the
+    kernel's ``step``, its parameters and rest-state size of ``x`` (``None``: infeasible)."""
+
+    step = None
+
+    def __init__(self, u: np.ndarray, y: np.ndarray, kf: int, k1: int, substeps: int,
+                 sample_time: float) -> None:
+        self.u, self.y = u, y
         self.rows = slice(kf, k1)
         self.substeps, self.ts = substeps, sample_time
         self.rejected = np.full(k1 - kf, 1e3 * float(np.ptp(y[self.rows])))
         self._out = np.empty(u.size)
+
+    def params(self, x: np.ndarray) -> tuple | None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def error(self, x: np.ndarray) -> np.ndarray:
+        """Free run minus measured output (``rejected`` for an infeasible ``x``)."""
+        p = self.params(x)
+        if p is None:
+            return self.rejected
+        params, n_state = p
+        simulate_kernel(type(self).step, params, np.zeros(n_state), self.u, self._out)
+        return self._out[self.rows] - self.y[self.rows]
+
+    def residual(self, x: np.ndarray) -> np.ndarray:
+        """What least squares minimises: :meth:`error`."""
+        return self.error(x)
+
+    def rmse(self, x: np.ndarray) -> float:
+        """RMS of :meth:`error`."""
+        return float(np.sqrt(np.mean(self.error(x) ** 2)))
+
+
+class _OutputError(_FreeRun):
+    """:class:`_FreeRun` of the hysteretic oscillator in ``x = (m, c, k, p, b)``, the
+    coefficients scaled: :math:`a = b /` ``scale``."""
+
+    step = _k.hysteretic_oscillator_step
+
+    def __init__(self, thresholds: np.ndarray, u: np.ndarray, y: np.ndarray, kf: int, k1: int,
+                 substeps: int, sample_time: float, scale: np.ndarray) -> None:
+        super().__init__(u, y, kf, k1, substeps, sample_time)
+        self.r, self.scale = thresholds, scale
 
     def feasible(self, x: np.ndarray) -> bool:
         """m, c, k and every cumulative stiffness positive, g rising."""
@@ -99,20 +143,13 @@ class _OutputError:
         """The model's :math:`a_3, ..` of ``x``."""
         return x[3 + self.r.size:] / self.scale
 
-    def residual(self, x: np.ndarray) -> np.ndarray:
-        """Free run minus measured output (``rejected`` for an infeasible ``x``)."""
+    def params(self, x: np.ndarray) -> tuple | None:
         if not self.feasible(x):
-            return self.rejected
+            return None
         n = self.r.size
-        params = (float(x[0]), float(x[1]), float(x[2]), self.r, x[3:3 + n].copy(),
-                  _output_map_coefficients(self.coefficients(x)), self.substeps, self.ts)
-        simulate_kernel(_k.hysteretic_oscillator_step, params, np.zeros(3 + n), self.u,
-                        self._out)
-        return self._out[self.rows] - self.y[self.rows]
-
-    def rmse(self, x: np.ndarray) -> float:
-        """RMS of :meth:`residual`."""
-        return float(np.sqrt(np.mean(self.residual(x) ** 2)))
+        return ((float(x[0]), float(x[1]), float(x[2]), self.r, x[3:3 + n].copy(),
+                 _output_map_coefficients(self.coefficients(x)), self.substeps, self.ts),
+                3 + n)
 
 
 def fit_hysteretic_oscillator(u, y, *, n_operators: int = 10, thresholds=None,
@@ -194,11 +231,7 @@ def fit_hysteretic_oscillator(u, y, *, n_operators: int = 10, thresholds=None,
     scale = np.mean(us[kf:k1] ** 2) ** np.arange(1, deg // 2 + 1)
 
     x0 = _equation_error_start(us, ys, r, ts, fc, slice(kf, k1), scale, n_iter, tol)
-    if not np.all(x0[:3] > 0):
-        raise ValidationError(f"the least-squares start of {owner} must have a positive "
-                              f"mass, damping and stiffness; got {x0[:3].tolist()!r}: check "
-                              f"the record (a force in, a displacement out), its sample_time "
-                              f"or the cutoff")
+    _check_start(x0, owner)
     problem = _OutputError(r, us, ys, kf, k1, n_sub, ts, scale)
     if not problem.feasible(x0):   # a spring that softens below zero: start from the linear one
         x0[3:] = 0.0
@@ -213,6 +246,173 @@ def fit_hysteretic_oscillator(u, y, *, n_operators: int = 10, thresholds=None,
                                       input_unit=input_unit, output_unit=output_unit)
     settings = {"model": "hysteretic-oscillator", "n_operators": int(n), "degree": deg,
                 "sample_time": ts, "substeps": n_sub, "cutoff": fc,
+                "start_rmse": problem.rmse(x0), "fit_rmse": problem.rmse(fit.x),
+                "evaluations": int(fit.nfev)}
+    return _result(model, us, ys, k0, k1, kf, history, settings, t0, check, inverse=False)
+
+
+# -- Duhem oscillator -------------------------------------------------------------------------
+def _hat_basis(z: np.ndarray, knots: np.ndarray) -> np.ndarray:
+    """The hat functions on ``knots`` at ``z``, shape ``(z.size, knots.size)``: row k holds the
+    weights of linear interpolation at z(k), clipped to the knots."""
+    return np.column_stack([np.interp(z, knots, e) for e in np.eye(knots.size)])
+
+
+def _smoothness(n: int) -> np.ndarray:
+    """Second differences of n knot values, shape ``(n - 2, n)``."""
+    return np.diff(np.eye(n), 2, axis=0)
+
+
+def _duhem_start(u: np.ndarray, y: np.ndarray, thresholds: np.ndarray, n_knots: int,
+                 sample_time: float, cutoff: float, rows: slice, smoothing: float,
+                 iterations: int, tolerance: float, owner: str):
+    """``(m, c, k, a+, a-)``, the knots' range and the second-difference weight of the
+    Duhem fit's start (:func:`fit_duhem_oscillator`)."""
+    from scipy.optimize import lsq_linear
+    from scipy.signal import butter, filtfilt  # here: scipy.signal is slow to import
+
+    x = _equation_error_start(u, y, thresholds, sample_time, cutoff, rows, np.zeros(0),
+                              iterations, tolerance)
+    _check_start(x, owner)
+    yf = filtfilt(*butter(4, cutoff), y)
+    force = PIModel(0.0, thresholds, x[3:])(yf) if thresholds.size else np.zeros(y.size)
+    k = 0.5 * float(np.min(np.concatenate(([x[2]], x[2] + np.cumsum(x[3:])))))
+    z0 = (x[2] - k) * yf + force   # the PI force less half its least stiffness
+    span = float(np.ptp(z0[rows]))
+    if not k > 0 or not span > 0:
+        raise ValidationError(f"the PI start of {owner} must have a positive least "
+                              f"stiffness and a hysteretic force that varies; got "
+                              f"{2 * k!r} and a range of {span!r}")
+    force_range = (float(np.min(z0[rows])) - 0.05 * span, float(np.max(z0[rows])) + 0.05 * span)
+    knots = np.linspace(*force_range, n_knots)
+    dy = np.diff(yf[rows])
+    dz = np.diff(z0[rows])
+    basis = _hat_basis(0.5 * (z0[rows][1:] + z0[rows][:-1]), knots) * dy[:, None]
+    d2 = _smoothness(n_knots)
+    slopes = []
+    for branch in (dy > 0, dy <= 0):
+        w = smoothing * np.sqrt(branch.sum() / n_knots * np.mean(dy[branch] ** 2))
+        slopes.append(lsq_linear(np.vstack((basis[branch], w * d2)),
+                                 np.concatenate((dz[branch], np.zeros(n_knots - 2))),
+                                 bounds=(0.01 * k, np.inf)).x)
+    # the penalty of the output error: the same weight per row, a force turned into a
+    # displacement by the start's stiffness after a reversal
+    weight = (smoothing * np.sqrt(dy.size / n_knots * np.mean(dy ** 2))
+              / (k + float(np.mean(slopes))))
+    return np.concatenate((x[:2], [k], *slopes)), force_range, weight
+
+
+class _DuhemOutputError(_FreeRun):
+    """:class:`_FreeRun` of the Duhem oscillator in ``x = (m, c, k, a+, a-)``, the residual
+    extended by ``weight`` times the knot values' second differences."""
+
+    step = _k.duhem_oscillator_step
+
+    def __init__(self, force_range: tuple[float, float], weight: float, u: np.ndarray,
+                 y: np.ndarray, kf: int, k1: int, substeps: int, sample_time: float) -> None:
+        super().__init__(u, y, kf, k1, substeps, sample_time)
+        self.force_range, self.weight = force_range, weight
+
+    def params(self, x: np.ndarray) -> tuple | None:
+        if not np.min(x) > 0:   # m, c, k and every knot value positive
+            return None
+        n = (x.size - 3) // 2
+        return ((float(x[0]), float(x[1]), float(x[2]), *self.force_range, x[3:3 + n].copy(),
+                 x[3 + n:].copy(), self.substeps, self.ts), 4)
+
+    def residual(self, x: np.ndarray) -> np.ndarray:
+        n = (x.size - 3) // 2
+        d2 = _smoothness(n)
+        return np.concatenate((self.error(x), self.weight * (d2 @ x[3:3 + n]),
+                               self.weight * (d2 @ x[3 + n:])))
+
+
+def fit_duhem_oscillator(u, y, *, n_knots: int = 16, n_operators: int = 10,
+                         smoothing: float = 0.03, sample_time: float = DEFAULT_SAMPLE_TIME,
+                         substeps: int = 4, cutoff: float = 0.5, start: int = 0,
+                         stop: int | None = None, warmup: int = 0, iterations: int = 30,
+                         tolerance: float = 1e-8, check: bool = True, input_unit: str = "",
+                         output_unit: str = "") -> FitResult:
+    """Fit a :class:`~hystcomp.models.DuhemOscillatorModel` by simulation-error
+    minimisation.
+
+    .. math::
+
+        \\min_\\theta \\sum_k \\bigl(y(k) - \\hat y_\\theta(k)\\bigr)^2 + \\lambda^2 \\sum_\\pm
+        \\sum_j \\bigl(a^\\pm_{j-1} - 2a^\\pm_j + a^\\pm_{j+1}\\bigr)^2,\\qquad
+        m\\ddot{\\hat y} + c\\dot{\\hat y} + k\\hat y + z = u,\\quad \\dot z = f_s(z)\\dot{\\hat y}
+
+    over :math:`\\theta = (m, c, k, a^+, a^-)`, every one positive, by
+    :func:`scipy.optimize.least_squares` (trust region, forward-difference Jacobian over the
+    compiled simulation :func:`hystcomp._kernels.models.duhem_oscillator_step`; an infeasible
+    trial gets a residual larger than any feasible one). The second differences keep knot
+    values that the record hardly visits near their neighbours. The start (theory §17):
+    the PI oscillator's equation-error least squares (as in
+    :func:`fit_hysteretic_oscillator`, ``n_operators`` plays) gives m, c and the PI force
+    H[y] along the low-passed output; k is half its least stiffness (the smallest cumulative
+    :math:`k + p_1 + \\dots + p_j`), so :math:`z_0 = H[y] - k y` rises on rising branches;
+    the knots span :math:`z_0`'s range and 5 % beyond each end; each slope function is the
+    bounded linear least squares (:func:`scipy.optimize.lsq_linear`, knot values at least
+    1 % of k, the same second-difference penalty) of the equation error
+    :math:`\\Delta z_0(k) = f_s(\\bar z_0(k))\\,\\Delta y(k)` on the samples of its branch,
+    :math:`\\bar z_0` the midpoint of each step.
+
+    Parameters
+    ----------
+    u, y : array_like, shape (N,)
+        Input force and measured displacement, sampled at ``sample_time``.
+    n_knots : int, default 16
+        Knots of each slope function, 3 to :data:`~hystcomp.models.oscillator.MAX_KNOTS`.
+    n_operators : int, default 10
+        Plays of the start's PI force, on :func:`~hystcomp.identification.threshold_grid` of
+        ``y`` over the window, at least 1.
+    smoothing : float, default 0.03
+        :math:`\\mu \\ge 0`, the weight of the second differences relative to one row of the
+        error: :math:`\\lambda = \\mu\\,\\sqrt{N/n}\\,\\mathrm{rms}(\\Delta y)/k_0` with N
+        the fitted rows, n the knots and :math:`k_0` the start's stiffness after a reversal
+        (k plus the mean knot value), so that the penalty is dimensionless in the force's
+        and the displacement's scale; 0 leaves the knots free.
+    sample_time, substeps, cutoff, start, stop, warmup, iterations, tolerance, check
+        As :func:`fit_hysteretic_oscillator`.
+    input_unit, output_unit : str
+
+    Returns
+    -------
+    FitResult
+        ``settings`` has the start's and the fit's RMSE over the fitted rows and the residual
+        evaluations.
+
+    Raises
+    ------
+    ValidationError
+        A bad option, a record shorter than the parameters, or a start whose mass, damping,
+        stiffness or hysteretic force is not positive (the output does not respond to the
+        input as an oscillator does).
+    """
+    owner = "fit_duhem_oscillator"
+    t0 = time.perf_counter()
+    us, ys, k0, k1, kf, history = _record(u, y, start, stop, owner, warmup)
+    ts = as_float(sample_time, "sample_time", owner, low=0.0, low_open=True)
+    n = as_int(n_knots, "n_knots", owner, low=3, high=MAX_KNOTS)
+    n_plays = as_int(n_operators, "n_operators", owner, low=1)
+    mu = as_float(smoothing, "smoothing", owner, low=0.0)
+    n_sub = as_int(substeps, "substeps", owner, low=1, high=64)
+    fc = as_float(cutoff, "cutoff", owner, low=0.0, high=1.0, low_open=True, high_open=True)
+    n_iter = as_int(iterations, "iterations", owner, low=1)
+    tol = as_float(tolerance, "tolerance", owner, low=0.0, low_open=True)
+    check_determined(k1 - kf, 3 + 2 * n, owner)
+    r = threshold_grid(ys[k0:k1], n_plays)
+    x0, force_range, weight = _duhem_start(us, ys, r, n, ts, fc, slice(kf, k1), mu, n_iter,
+                                           tol, owner)
+    problem = _DuhemOutputError(force_range, weight, us, ys, kf, k1, n_sub, ts)
+    with threadpool_limits(1, user_api="blas"):   # as in fit_hysteretic_oscillator
+        fit = least_squares(problem.residual, x0, method="trf", x_scale="jac", ftol=tol,
+                            xtol=tol, max_nfev=n_iter)
+    model = DuhemOscillatorModel(fit.x[0], fit.x[1], fit.x[2], fit.x[3:3 + n], fit.x[3 + n:],
+                                 force_range, ts, n_sub, input_unit=input_unit,
+                                 output_unit=output_unit)
+    settings = {"model": "duhem-oscillator", "n_knots": n, "n_operators": n_plays,
+                "smoothing": mu, "sample_time": ts, "substeps": n_sub, "cutoff": fc,
                 "start_rmse": problem.rmse(x0), "fit_rmse": problem.rmse(fit.x),
                 "evaluations": int(fit.nfev)}
     return _result(model, us, ys, k0, k1, kf, history, settings, t0, check, inverse=False)

@@ -8,7 +8,7 @@ from .creep import PICreepInverse, PICreepModel, creep_rate_grid
 from .hammerstein import (HammersteinInverse, HammersteinModel, StaticHammersteinInverse,
                           StaticHammersteinModel, unit_gain_numerator)
 from .generalized_pi import GeneralizedPIInverse, GeneralizedPIModel, tanh_envelope
-from .oscillator import HystereticOscillatorModel
+from .oscillator import DuhemOscillatorModel, HystereticOscillatorModel
 from .modified_pi import DeadZoneSuperposition, ModifiedPIInverse, ModifiedPIModel
 from .pi import PIModel
 from .pi_poly import PIPolyInverse, PIPolyModel
@@ -20,7 +20,7 @@ from .stream import ModelStream
 __all__ = ["PIModel", "StopPIModel", "PICreepModel", "PICreepInverse", "creep_rate_grid",
            "RatePIModel", "RatePIInverse", "HammersteinModel", "HammersteinInverse",
            "StaticHammersteinModel", "StaticHammersteinInverse",
-           "unit_gain_numerator", "HystereticOscillatorModel", "PIPolyModel", "PIPolyInverse", "DeadZoneSuperposition",
+           "unit_gain_numerator", "HystereticOscillatorModel", "DuhemOscillatorModel", "PIPolyModel", "PIPolyInverse", "DeadZoneSuperposition",
            "ModifiedPIModel",
            "ModifiedPIInverse", "GeneralizedPIModel", "GeneralizedPIInverse", "tanh_envelope",
            "KPModel", "PreisachModel", "hysteron_grid", "BisectionInverse", "ModelStream"]

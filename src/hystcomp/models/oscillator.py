@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from .._kernels import models as _k
+from .._kernels.plants import simulate_kernel
 from .._validation import as_float, as_int, as_signal, as_vector
 from ..contract import Kernel
 from ..errors import ValidationError
@@ -34,10 +35,13 @@ from ..model_io import register_model
 from ._base import KernelModel, check_unit, frozen
 from .pi import PIModel
 
-__all__ = ["HystereticOscillatorModel", "MAX_COEFFICIENTS"]
+__all__ = ["HystereticOscillatorModel", "DuhemOscillatorModel", "MAX_COEFFICIENTS",
+           "MAX_KNOTS"]
 
 #: Most odd coefficients :math:`a_3, a_5, \\dots` of the output map g (degree 7).
 MAX_COEFFICIENTS = 3
+#: Most knots of each slope function of :class:`DuhemOscillatorModel`.
+MAX_KNOTS = 64
 
 
 def _rising_output_map(coefficients: np.ndarray) -> bool:
@@ -68,8 +72,70 @@ def _output_map(w: np.ndarray, coefficients: np.ndarray) -> np.ndarray:
         w, np.concatenate(([0.0], _output_map_coefficients(coefficients))))
 
 
+def _slope_knots(values, name: str, owner: str) -> np.ndarray:
+    """Knot values of a Duhem slope function: 2 to :data:`MAX_KNOTS`, each positive."""
+    a = as_vector(values, name, owner)
+    if not 2 <= a.size <= MAX_KNOTS:
+        raise ValidationError(f"{name} of {owner} must have 2 to {MAX_KNOTS} knot values; "
+                              f"got {a.size}")
+    if not np.min(a) > 0:
+        j = int(np.argmin(a))
+        raise ValidationError(f"{name} of {owner} must be positive at every knot (z rises "
+                              f"with y on every branch); got {float(a[j])!r} at knot {j + 1}")
+    return a
+
+
+class _InverseDynamics:
+    """The oscillators' small-signal frequency and model-based feedforward, from ``mass``,
+    ``damping``, ``stiffness``, ``sample_time`` and ``restoring_force``."""
+
+    mass: float
+    damping: float
+    stiffness: float
+    sample_time: float
+
+    @property
+    def natural_frequency(self) -> float:
+        """Small-amplitude natural frequency :math:`\\sqrt{k/m}/2\\pi`, Hz (hysteresis held)."""
+        return float(np.sqrt(self.stiffness / self.mass) / (2.0 * np.pi))
+
+    def feedforward(self, reference) -> np.ndarray:
+        """The force that makes the model follow a smooth reference: the inverse dynamics
+
+        .. math:: u(k) = m\\,\\ddot y_d(k) + c\\,\\dot y_d(k) + H[y_d](k)
+
+        (:ref:`theory §17 <theory-17>`), :math:`H` the model's ``restoring_force``, with the
+        derivatives by second-order central differences at :math:`T_s` (one-sided at the
+        ends) and the hysteresis run from rest over :math:`y_d`. The inverse of a
+        second-order system differentiates twice, so the reference must be smooth: twice
+        differentiable, starting at rest (:math:`y_d`, :math:`\\dot y_d` zero at the start)
+        and band-limited well below the Nyquist frequency; pass it through a low-pass filter
+        of at least second order (e.g. a critically damped one) first when it is not. The
+        error of the differences is :math:`O((\\omega T_s)^2)` relative at frequency
+        :math:`\\omega`, and the model's linear input interpolation adds one of the same
+        order.
+
+        Parameters
+        ----------
+        reference : array_like, shape (N,), N >= 3
+            :math:`y_d` at the model's sample time, output unit.
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            The command, input unit, for :meth:`run` from rest.
+        """
+        yd = as_signal(reference, "reference", f"{type(self).__name__}.feedforward")
+        if yd.size < 3:
+            raise ValidationError(f"reference of {type(self).__name__}.feedforward must have "
+                                  f"at least 3 samples (two derivatives); got {yd.size}")
+        v = np.gradient(yd, self.sample_time, edge_order=2)
+        a = np.gradient(v, self.sample_time, edge_order=2)
+        return self.mass * a + self.damping * v + self.restoring_force(yd)
+
+
 @register_model()
-class HystereticOscillatorModel(KernelModel):
+class HystereticOscillatorModel(_InverseDynamics, KernelModel):
     """Mass-spring-damper with a hysteretic restoring force, driven by a force.
 
     .. math::
@@ -178,11 +244,6 @@ class HystereticOscillatorModel(KernelModel):
         """Number of plays ``n`` of the restoring force (0: the linear oscillator)."""
         return int(self.thresholds.size)
 
-    @property
-    def natural_frequency(self) -> float:
-        """Small-amplitude natural frequency :math:`\\sqrt{k/m}/2\\pi`, Hz (plays held)."""
-        return float(np.sqrt(self.stiffness / self.mass) / (2.0 * np.pi))
-
     def restoring_force(self, y) -> np.ndarray:
         """:math:`H[y] = g(k y + \\sum_i p_i F_{r_i}[y])` along a displacement ``y``, the plays
         run from rest (output unit in, input unit out)."""
@@ -196,41 +257,141 @@ class HystereticOscillatorModel(KernelModel):
                 "sample_time": self.sample_time, "substeps": self.substeps,
                 "coefficients": self.coefficients}
 
-    def feedforward(self, reference) -> np.ndarray:
-        """The force that makes the model follow a smooth reference: the inverse dynamics
-
-        .. math:: u(k) = m\\,\\ddot y_d(k) + c\\,\\dot y_d(k) + H[y_d](k)
-
-        (:ref:`theory §17 <theory-17>`), with the derivatives by second-order central
-        differences at :math:`T_s` (one-sided at the ends) and the plays run from rest over
-        :math:`y_d`. The inverse of a second-order system differentiates twice, so the
-        reference must be smooth: twice differentiable, starting at rest (:math:`y_d`,
-        :math:`\\dot y_d` zero at the start) and band-limited well below the Nyquist
-        frequency; pass it through a low-pass filter of at least second order (e.g. a
-        critically damped one) first when it is not. The error of the differences is
-        :math:`O((\\omega T_s)^2)` relative at frequency :math:`\\omega`, and the model's
-        linear input interpolation adds one of the same order.
-
-        Parameters
-        ----------
-        reference : array_like, shape (N,), N >= 3
-            :math:`y_d` at the model's sample time, output unit.
-
-        Returns
-        -------
-        ndarray, shape (N,)
-            The command, input unit, for :meth:`run` from rest.
-        """
-        yd = as_signal(reference, "reference", f"{type(self).__name__}.feedforward")
-        if yd.size < 3:
-            raise ValidationError(f"reference of {type(self).__name__}.feedforward must have "
-                                  f"at least 3 samples (two derivatives); got {yd.size}")
-        v = np.gradient(yd, self.sample_time, edge_order=2)
-        a = np.gradient(v, self.sample_time, edge_order=2)
-        return self.mass * a + self.damping * v + self.restoring_force(yd)
-
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(mass={self.mass:.6g}, damping={self.damping:.6g}, "
                 f"stiffness={self.stiffness:.6g}, n_plays={self.n_operators}, "
                 f"degree={2 * self.coefficients.size + 1}, "
+                f"sample_time={self.sample_time:g})")
+
+
+@register_model()
+class DuhemOscillatorModel(_InverseDynamics, KernelModel):
+    """Mass-spring-damper whose hysteretic restoring force is a Duhem operator of the
+    displacement, driven by a force.
+
+    .. math::
+
+        m\\ddot y + c\\dot y + k y + z = u,\\qquad \\dot z = f_s(z)\\,\\dot y,\\quad
+        s = \\operatorname{sign}\\dot y,\\qquad f_\\pm(z) = \\sum_{j=1}^{n} a^\\pm_j\\,\\phi_j(z)
+
+    (:ref:`theory §17 <theory-17>`): z is the Duhem operator of y with the slope functions
+    :math:`f_+` on rising and :math:`f_-` on falling branches (Visintin, *Differential
+    Models of Hysteresis*, Springer 1994, ch. V; the semilinear Duhem model of Oh &
+    Bernstein, "Semilinear Duhem model for rate-independent and rate-dependent hysteresis",
+    IEEE Trans. Autom. Control 50(5), 2005). Rate independent: z depends on the path of y
+    only. The :math:`\\phi_j` are the hat functions on n knots spaced uniformly over
+    ``force_range`` (:math:`f_\\pm` interpolates its knot values linearly and is constant
+    outside the range), so :math:`f_\\pm > 0` everywhere when every knot value is: z then
+    rises with y on rising branches and falls on falling ones. The Bouc-Wen force
+    (:math:`\\nu = 1`) is the special case :math:`f_\\pm(z) = \\alpha - \\beta z(\\pm\\gamma +
+    \\delta\\,\\mathrm{sign}\\,z)`, piecewise linear with its kink at z = 0: the grid does not
+    place a knot there, the family approximates that shape rather than containing it.
+
+    Parameters
+    ----------
+    mass, damping, stiffness : float
+        :math:`m > 0`, :math:`c > 0`, :math:`k > 0` (input unit per output unit times
+        s^2, s and 1).
+    rising, falling : array_like, shape (n,)
+        Knot values :math:`a^+_j`, :math:`a^-_j` of :math:`f_+` and :math:`f_-`, each
+        positive (input unit per output unit), 2 <= n <= :data:`MAX_KNOTS`, the same n.
+    force_range : array_like, shape (2,)
+        The first and last knot :math:`(z_1, z_n)`, :math:`z_1 < z_n` (input unit).
+    sample_time : float
+        :math:`T_s > 0`, s.
+    substeps : int, default 4
+        RK4 steps per sample (1 to 64).
+    input_unit, output_unit : str
+
+    Notes
+    -----
+    State ``[y, y', u(k-1), z]``, zero at rest. ``substeps`` classical RK4 steps of
+    :math:`T_s/\\text{substeps}` integrate :math:`(y, \\dot y, z)` over each sample, the input
+    linear between its samples and s the sign of :math:`\\dot y` at every stage (the rate
+    :math:`f_s(z)\\dot y` is continuous where s changes). Kernel:
+    :func:`hystcomp._kernels.models.duhem_oscillator_step`, serving ``step`` and batch runs
+    alike. :meth:`restoring_force` integrates the operator along a given displacement
+    (:func:`hystcomp._kernels.models.duhem_operator_step`, RK4 in y); :meth:`feedforward`
+    inverts the dynamics on a smooth reference.
+
+    Examples
+    --------
+    With :math:`f_\\pm = 50` everywhere, :math:`z = 50 y` from rest and the static
+    displacement under u = 1.5 is :math:`1.5 / (100 + 50)`:
+
+    >>> m = DuhemOscillatorModel(1.0, 40.0, 100.0, [50.0, 50.0], [50.0, 50.0], [-1.0, 1.0],
+    ...                          sample_time=1e-3)
+    >>> round(float(m(np.full(10000, 1.5))[-1]), 9)
+    0.01
+    """
+
+    def __init__(self, mass: float, damping: float, stiffness: float, rising, falling,
+                 force_range, sample_time: float, substeps: int = 4, *,
+                 input_unit: str = "", output_unit: str = "") -> None:
+        name = type(self).__name__
+        self.mass = as_float(mass, "mass", name, low=0.0, low_open=True)
+        self.damping = as_float(damping, "damping", name, low=0.0, low_open=True)
+        self.stiffness = as_float(stiffness, "stiffness", name, low=0.0, low_open=True)
+        self.rising = frozen(_slope_knots(rising, "rising", name))
+        self.falling = frozen(_slope_knots(falling, "falling", name))
+        if self.falling.size != self.rising.size:
+            raise ValidationError(f"falling of {name} must have as many knots as rising "
+                                  f"({self.rising.size}); got {self.falling.size}")
+        span = as_vector(force_range, "force_range", name, length=2)
+        if not span[0] < span[1]:
+            raise ValidationError(f"force_range of {name} must be increasing (z_1 < z_n); "
+                                  f"got {span.tolist()!r}")
+        self.force_range = frozen(span)
+        self.sample_time = as_float(sample_time, "sample_time", name, low=0.0, low_open=True)
+        if isinstance(substeps, float) and substeps.is_integer():
+            substeps = int(substeps)   # a model file's numbers are read as floats
+        self.substeps = as_int(substeps, "substeps", name, low=1, high=64)
+        self.input_unit = check_unit(input_unit, "input_unit", name)
+        self.output_unit = check_unit(output_unit, "output_unit", name)
+        params = (self.mass, self.damping, self.stiffness, float(span[0]), float(span[1]),
+                  self.rising.copy(), self.falling.copy(), self.substeps, self.sample_time)
+        self._kernel = Kernel(_k.duhem_oscillator_step, params, np.zeros(4))
+
+    @property
+    def knots(self) -> np.ndarray:
+        """The knots :math:`z_1 .. z_n` of the slope functions (input unit)."""
+        return np.linspace(self.force_range[0], self.force_range[1], self.rising.size)
+
+    @property
+    def n_knots(self) -> int:
+        """Number of knots n of each slope function."""
+        return int(self.rising.size)
+
+    def slope(self, z, rising: bool = True) -> np.ndarray:
+        """:math:`f_+(z)` (``rising``) or :math:`f_-(z)` at the forces ``z`` (input unit)."""
+        zs = as_vector(z, "z", f"{type(self).__name__}.slope")
+        return np.interp(zs, self.knots, self.rising if rising else self.falling)
+
+    def hysteretic_force(self, y) -> np.ndarray:
+        """The Duhem operator :math:`z[y]` along a displacement ``y`` from rest (z = 0 at
+        y = 0): ``substeps`` RK4 steps in y per sample of :math:`dz/dy = f_s(z)`, s the
+        sign of the sample's increment (output unit in, input unit out)."""
+        ys = as_signal(y, "y", f"{type(self).__name__}.hysteretic_force")
+        z = np.empty(ys.size)
+        simulate_kernel(_k.duhem_operator_step,
+                        (float(self.force_range[0]), float(self.force_range[1]),
+                         self.rising.copy(), self.falling.copy(), self.substeps),
+                        np.zeros(2), ys, z)
+        return z
+
+    def restoring_force(self, y) -> np.ndarray:
+        """:math:`k y + z[y]` along a displacement ``y`` (:meth:`hysteretic_force`)."""
+        ys = as_signal(y, "y", f"{type(self).__name__}.restoring_force")
+        return self.stiffness * ys + self.hysteretic_force(ys)
+
+    def _fields(self) -> dict[str, Any]:
+        return {"mass": self.mass, "damping": self.damping, "stiffness": self.stiffness,
+                "rising": self.rising, "falling": self.falling,
+                "force_range": self.force_range, "sample_time": self.sample_time,
+                "substeps": self.substeps}
+
+    def __repr__(self) -> str:
+        return (f"{type(self).__name__}(mass={self.mass:.6g}, damping={self.damping:.6g}, "
+                f"stiffness={self.stiffness:.6g}, n_knots={self.n_knots}, "
+                f"force_range=[{self.force_range[0]:.6g}, {self.force_range[1]:.6g}], "
                 f"sample_time={self.sample_time:g})")
