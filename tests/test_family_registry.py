@@ -102,7 +102,7 @@ def test_every_list_of_families_derives_from_the_registry():
 
     assert list(FAMILIES) == ["pi", "mpi", "gpi", "kp", "preisach", "pi-creep", "rate-pi",
                               "rate-pi-lp", "hammerstein", "hammerstein-static",
-                              "hysteretic-oscillator", "pi-poly",
+                              "hysteretic-oscillator", "duhem-oscillator", "pi-poly",
                               "inverse-pi"]
     assert list(candidate_fits()) == ["pi", "mpi", "gpi", "kp", "preisach"]
     assert set(_forward_types().values()) == {GeneralizedPIModel, KPModel, PreisachModel}

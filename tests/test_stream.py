@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from hystcomp.errors import ValidationError
-from hystcomp.models import (HammersteinModel, HystereticOscillatorModel, ModelStream,
-                             PICreepModel, PIModel, PIPolyModel, RatePIModel,
+from hystcomp.models import (DuhemOscillatorModel, HammersteinModel, HystereticOscillatorModel,
+                             ModelStream, PICreepModel, PIModel, PIPolyModel, RatePIModel,
                              StaticHammersteinModel, StopPIModel)
 
 from .test_families_product import _forward_models as _family_models
@@ -40,9 +40,13 @@ FORWARD = _forward_models()
 #: the others to the bisection inverse)
 MODELS = {**FORWARD, **{f"{k}-inverse": m.inverse() for k, m in FORWARD.items()}}
 #: forward models without an inverse: the hysteretic oscillator (a 5 Hz mass on a softening
-#: PI spring, driven by the walk as a force)
+#: PI spring, driven by the walk as a force) and the Duhem oscillator (the same mass on a
+#: spring with a Duhem force whose slope falls with z on rising branches and rises on falling
+#: ones, three knots over a range the walk crosses both ends of)
 NO_INVERSE = {"hysteretic-oscillator": HystereticOscillatorModel(
-    0.01, 0.5, 10.0, [0.0, 0.02, 0.05], [5.0, -3.0, -2.0], 1e-3)}
+    0.01, 0.5, 10.0, [0.0, 0.02, 0.05], [5.0, -3.0, -2.0], 1e-3),
+    "duhem-oscillator": DuhemOscillatorModel(0.01, 0.5, 10.0, [8.0, 5.0, 1.0], [1.0, 5.0, 8.0],
+                                             [0.01, 0.2], 1e-3)}
 MODELS.update(NO_INVERSE)
 #: models whose inverse is exact: analytical, or bisection on a strictly increasing map (not
 #: the generalized PI with different envelopes, whose batch inverse misses too, nor the

@@ -380,6 +380,15 @@ BUILTIN = (
            not_a_compensator="it is inverted through its dynamics by "
                              "HystereticOscillatorModel.feedforward on a smooth reference, "
                              "not by a compensator of the compiled contract"),
+    Family("duhem-oscillator", "forward", "hystcomp.models.oscillator:DuhemOscillatorModel",
+           f"{_IDENTIFICATION}.oscillator:fit_duhem_oscillator", "none", "n_knots", 16, 6,
+           size_label="knots", tags={"timed"},
+           help="Duhem oscillator (a mass-spring-damper whose hysteretic force z obeys dz/dt "
+                "= f(z, sign y') y', the slope functions on --n-operators knots, fitted "
+                "by simulation error; runs at the record's sample time), no compensator",
+           not_a_compensator="it is inverted through its dynamics by "
+                             "DuhemOscillatorModel.feedforward on a smooth reference, not by "
+                             "a compensator of the compiled contract"),
     Family("pi-poly", "forward", "hystcomp.models.pi_poly:PIPolyModel",
            f"{_IDENTIFICATION}.pi_poly:fit_pi_poly", "analytic", "n_operators", 20, 10,
            inverse_model="hystcomp.models.pi_poly:PIPolyInverse",
