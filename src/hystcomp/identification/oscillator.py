@@ -299,12 +299,13 @@ def _duhem_start(u: np.ndarray, y: np.ndarray, thresholds: np.ndarray, n_knots: 
     # displacement by the start's stiffness after a reversal
     weight = (smoothing * np.sqrt(dy.size / n_knots * np.mean(dy ** 2))
               / (k + float(np.mean(slopes))))
-    return np.concatenate((x[:2], [k], *slopes)), force_range, weight
+    return np.concatenate((x[:2], [k], *np.log(slopes))), force_range, weight
 
 
 class _DuhemOutputError(_FreeRun):
-    """:class:`_FreeRun` of the Duhem oscillator in ``x = (m, c, k, a+, a-)``, the residual
-    extended by ``weight`` times the knot values' second differences."""
+    """:class:`_FreeRun` of the Duhem oscillator in ``x = (m, c, k, ln a+, ln a-)`` (the knot
+    values positive by construction), the residual extended by ``weight`` times the knot
+    values' second differences."""
 
     step = _k.duhem_oscillator_step
 
@@ -313,22 +314,27 @@ class _DuhemOutputError(_FreeRun):
         super().__init__(u, y, kf, k1, substeps, sample_time)
         self.force_range, self.weight = force_range, weight
 
-    def params(self, x: np.ndarray) -> tuple | None:
-        if not np.min(x) > 0:   # m, c, k and every knot value positive
-            return None
+    @staticmethod
+    def slopes(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The knot values ``(a+, a-)`` of ``x``."""
         n = (x.size - 3) // 2
-        return ((float(x[0]), float(x[1]), float(x[2]), *self.force_range, x[3:3 + n].copy(),
-                 x[3 + n:].copy(), self.substeps, self.ts), 4)
+        return np.exp(x[3:3 + n]), np.exp(x[3 + n:])
+
+    def params(self, x: np.ndarray) -> tuple | None:
+        if not np.all(x[:3] > 0):
+            return None
+        return ((float(x[0]), float(x[1]), float(x[2]), *self.force_range,
+                 *self.slopes(x), self.substeps, self.ts), 4)
 
     def residual(self, x: np.ndarray) -> np.ndarray:
-        n = (x.size - 3) // 2
-        d2 = _smoothness(n)
-        return np.concatenate((self.error(x), self.weight * (d2 @ x[3:3 + n]),
-                               self.weight * (d2 @ x[3 + n:])))
+        rising, falling = self.slopes(x)
+        d2 = _smoothness(rising.size)
+        return np.concatenate((self.error(x), self.weight * (d2 @ rising),
+                               self.weight * (d2 @ falling)))
 
 
 def fit_duhem_oscillator(u, y, *, n_knots: int = 16, n_operators: int = 10,
-                         smoothing: float = 0.03, sample_time: float = DEFAULT_SAMPLE_TIME,
+                         smoothing: float = 0.1, sample_time: float = DEFAULT_SAMPLE_TIME,
                          substeps: int = 4, cutoff: float = 0.5, start: int = 0,
                          stop: int | None = None, warmup: int = 0, iterations: int = 30,
                          tolerance: float = 1e-8, check: bool = True, input_unit: str = "",
@@ -366,7 +372,7 @@ def fit_duhem_oscillator(u, y, *, n_knots: int = 16, n_operators: int = 10,
     n_operators : int, default 10
         Plays of the start's PI force, on :func:`~hystcomp.identification.threshold_grid` of
         ``y`` over the window, at least 1.
-    smoothing : float, default 0.03
+    smoothing : float, default 0.1
         :math:`\\mu \\ge 0`, the weight of the second differences relative to one row of the
         error: :math:`\\lambda = \\mu\\,\\sqrt{N/n}\\,\\mathrm{rms}(\\Delta y)/k_0` with N
         the fitted rows, n the knots and :math:`k_0` the start's stiffness after a reversal
@@ -405,10 +411,13 @@ def fit_duhem_oscillator(u, y, *, n_knots: int = 16, n_operators: int = 10,
     x0, force_range, weight = _duhem_start(us, ys, r, n, ts, fc, slice(kf, k1), mu, n_iter,
                                            tol, owner)
     problem = _DuhemOutputError(force_range, weight, us, ys, kf, k1, n_sub, ts)
+    # m, c and k on the scale of their start, the knot values' logarithms on 0.1 (steps of
+    # some 10 %): the Jacobian's scale would let the knots the record hardly visits jump
+    scale = np.concatenate((x0[:3], np.full(2 * n, 0.1)))
     with threadpool_limits(1, user_api="blas"):   # as in fit_hysteretic_oscillator
-        fit = least_squares(problem.residual, x0, method="trf", x_scale="jac", ftol=tol,
+        fit = least_squares(problem.residual, x0, method="trf", x_scale=scale, ftol=tol,
                             xtol=tol, max_nfev=n_iter)
-    model = DuhemOscillatorModel(fit.x[0], fit.x[1], fit.x[2], fit.x[3:3 + n], fit.x[3 + n:],
+    model = DuhemOscillatorModel(fit.x[0], fit.x[1], fit.x[2], *problem.slopes(fit.x),
                                  force_range, ts, n_sub, input_unit=input_unit,
                                  output_unit=output_unit)
     settings = {"model": "duhem-oscillator", "n_knots": n, "n_operators": n_plays,
