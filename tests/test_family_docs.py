@@ -30,6 +30,7 @@ def test_the_family_sections_with_blocks_are_found():
                                 "Rate-dependent PI with a low-passed rate (`rate-pi-lp`)",
                                 "Hammerstein model (`hammerstein`)",
                                 "Hysteretic oscillator (`hysteretic-oscillator`)",
+                                "Duhem oscillator (`duhem-oscillator`)",
                                 "Butterfly loops (`pi-poly`)"}
 
 

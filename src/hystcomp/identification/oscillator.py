@@ -1,5 +1,7 @@
-"""Fit of the hysteretic oscillator (:class:`~hystcomp.models.HystereticOscillatorModel`,
-theory §17) by simulation error.
+"""Fits of the hysteretic oscillator (:class:`~hystcomp.models.HystereticOscillatorModel`,
+:ref:`theory §17 <theory-17>`) and of the Duhem oscillator
+(:class:`~hystcomp.models.DuhemOscillatorModel`, :func:`fit_duhem_oscillator`, which starts
+from the former's equation error) by simulation error.
 
 .. math::
 
@@ -352,7 +354,8 @@ def fit_duhem_oscillator(u, y, *, n_knots: int = 16, n_operators: int = 10,
     :func:`scipy.optimize.least_squares` (trust region, forward-difference Jacobian over the
     compiled simulation :func:`hystcomp._kernels.models.duhem_oscillator_step`; an infeasible
     trial gets a residual larger than any feasible one). The second differences keep knot
-    values that the record hardly visits near their neighbours. The start (theory §17):
+    values that the record hardly visits near their neighbours. The start
+    (:ref:`theory §17 <theory-17>`):
     the PI oscillator's equation-error least squares (as in
     :func:`fit_hysteretic_oscillator`, ``n_operators`` plays) gives m, c and the PI force
     H[y] along the low-passed output; k is half its least stiffness (the smallest cumulative

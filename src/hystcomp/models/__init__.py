@@ -1,7 +1,8 @@
 """Hysteresis models: classical PI (play and stop form), PI with creep, rate-dependent PI,
 the Hammerstein model (PI then linear dynamics), the PI with a polynomial output map, modified
-PI, generalized PI, Preisach and KP, the hysteretic oscillator (a restoring force that is a
-PI or an odd polynomial of one, inside a mass-spring-damper), and the monotone bisection inverse."""
+PI, generalized PI, Preisach and KP, the hysteretic oscillators (a restoring force that is a
+PI or an odd polynomial of one, or a Duhem operator, inside a mass-spring-damper), and the
+monotone bisection inverse."""
 
 from .bisection import BisectionInverse
 from .creep import PICreepInverse, PICreepModel, creep_rate_grid

@@ -1,6 +1,7 @@
-"""The hysteretic oscillator: a mass-spring-damper whose restoring force is an odd polynomial
+"""The hysteretic oscillators: a mass-spring-damper whose restoring force is an odd polynomial
 of a Prandtl-Ishlinskii operator of the displacement (the feedback structure of
-:ref:`theory §17 <theory-17>`, the output map of :ref:`§18 <theory-18>`), and its model-based
+:ref:`theory §17 <theory-17>`, the output map of :ref:`§18 <theory-18>`), or a Duhem operator
+of it (:class:`DuhemOscillatorModel`, its own equations there), and their model-based
 feedforward.
 
 .. math::
@@ -276,7 +277,7 @@ class DuhemOscillatorModel(_InverseDynamics, KernelModel):
 
     (:ref:`theory §17 <theory-17>`): z is the Duhem operator of y with the slope functions
     :math:`f_+` on rising and :math:`f_-` on falling branches (Visintin, *Differential
-    Models of Hysteresis*, Springer 1994, ch. V; the semilinear Duhem model of Oh &
+    Models of Hysteresis*, Springer 1994; the semilinear Duhem model of Oh &
     Bernstein, "Semilinear Duhem model for rate-independent and rate-dependent hysteresis",
     IEEE Trans. Autom. Control 50(5), 2005). Rate independent: z depends on the path of y
     only. The :math:`\\phi_j` are the hat functions on n knots spaced uniformly over
