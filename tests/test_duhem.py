@@ -24,6 +24,7 @@ from hystcomp.plants.bouc_wen_benchmark import (OVERSAMPLING, PARAMETERS, SAMPLE
                                                 benchmark_data, simulate_bouc_wen)
 from hystcomp.testing import check_model
 
+from ._cli import error_line
 from .test_oscillator import TS, _force, _rms
 
 #: The class of the tests: 1 kg, 5 N s/m, 1e4 N/m; a slope falling from 3e4 to 5e3 N/m along
@@ -278,6 +279,14 @@ def test_registry_entry_and_model_file_round_trip(tmp_path):
         assert np.array_equal(back(u), m(u))
     assert DuhemOscillatorModel.from_dict(_true().to_dict()) == _true()
     assert _true() != _true(falling=[5e3, 8e3, 1.5e4, 2.5e4, 3.1e4])
+
+
+def test_export_refuses_the_duhem_oscillator_with_one_line(tmp_path, capsys):
+    save_model(_true(), tmp_path / "m.json")
+    assert main(["export", str(tmp_path / "m.json"), "--out", str(tmp_path / "c")]) == 2
+    assert "got DuhemOscillatorModel, whose inverse is numerical (bisection) or absent" \
+        in error_line(capsys)
+    assert not (tmp_path / "c").exists()
 
 
 def test_identify_writes_the_duhem_oscillator(tmp_path):

@@ -41,8 +41,7 @@ from .._validation import as_float, as_int, as_thresholds
 from ..errors import ValidationError
 from ..models import DuhemOscillatorModel, HystereticOscillatorModel, PIModel
 from ..models.oscillator import (MAX_COEFFICIENTS, MAX_KNOTS, _output_map,
-                                 _output_map_coefficients,
-                                 _rising_output_map)
+                                 _output_map_coefficients, _rising_output_map)
 from ..plants import DEFAULT_SAMPLE_TIME
 from .families import _record, _result
 from .fit import FitResult, check_determined, threshold_grid
