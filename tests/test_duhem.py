@@ -2,9 +2,10 @@
 hand calculations (constant slopes, the exponential of a linear slope, the static deflection),
 the kernel against the package's independent Bouc-Wen simulator (the Bouc-Wen slopes are
 piecewise linear: exact on knots at their kink), streaming == batch bitwise, the fit
-(recovery of its own class on its own grid choice, fit time, the reduced Bouc-Wen benchmark,
-a plant of another class), options at non-default values, refusals at the limits from both
-sides, the feedforward, the registry, model files and ``identify``."""
+(recovery of its own class on its own grid choice, plants of other classes: the linear
+oscillator and the reduced Bouc-Wen benchmark, fit time), options at non-default values,
+refusals at the limits from both sides, the feedforward, the registry, model files,
+``export``'s refusal and ``identify``."""
 
 from __future__ import annotations
 
@@ -155,6 +156,19 @@ def test_fit_recovers_its_class_on_its_own_grid():
     assert fit.settings["fit_rmse"] < 0.01 * fit.settings["start_rmse"]
 
 
+def test_fit_of_a_linear_oscillator_finds_flat_slopes_that_sum_to_its_stiffness():
+    """The limit without hysteresis (a plant of another class): z = f y for a constant f,
+    so only k + f is determined, and it is the plant's stiffness."""
+    lin = HystereticOscillatorModel(1.0, 5.0, 2e4, [], [], TS)
+    u = _force(6000)
+    got = fit_duhem_oscillator(u, lin(u), n_knots=8, sample_time=TS).model
+    for a in (got.rising, got.falling):
+        np.testing.assert_allclose(got.stiffness + a, 2e4, rtol=1e-9)
+    assert got.mass == pytest.approx(1.0, rel=1e-9)
+    assert got.damping == pytest.approx(5.0, rel=1e-9)
+    assert _score(got, lin) < 1e-9
+
+
 def test_fit_of_20000_samples_takes_at_most_5_s():
     m = _true()
     u = _force(20000, seed=2)
@@ -221,6 +235,14 @@ def test_fit_refusals_name_the_option(kw, match):
     u = _force(500)
     with pytest.raises(ValidationError, match=match):
         fit_duhem_oscillator(u, _true()(u), **{"sample_time": TS, **kw})
+
+
+def test_fit_limits_are_accepted():
+    u = _force(500)
+    y = _true()(u)
+    for n in (3, MAX_KNOTS):
+        fit = fit_duhem_oscillator(u, y, n_knots=n, sample_time=TS, iterations=2)
+        assert fit.model.n_knots == n and np.all(np.isfinite(fit.fitted))
 
 
 def test_fit_refuses_a_record_that_is_not_an_oscillator():
