@@ -181,7 +181,7 @@ def test_fit_of_20000_samples_takes_at_most_5_s():
     assert fit.settings["fit_rmse"] < 0.01 * _rms(y)
 
 
-def test_benchmark_reduced_reaches_the_target_where_the_pi_oscillator_does_not():
+def test_benchmark_reduced_reaches_the_target_where_the_cubic_oscillator_does_not():
     """The benchmark at a reduced size (3 realisations of 2 periods of 2048 samples, a 1 Hz/s
     sweep): the Duhem oscillator is under 1e-5 m on both test sets and under a fifth of the
     cubic hysteretic oscillator's error."""

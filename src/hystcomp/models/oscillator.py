@@ -285,8 +285,9 @@ class DuhemOscillatorModel(_InverseDynamics, KernelModel):
     outside the range), so :math:`f_\\pm > 0` everywhere when every knot value is: z then
     rises with y on rising branches and falls on falling ones. The Bouc-Wen force
     (:math:`\\nu = 1`) is the special case :math:`f_\\pm(z) = \\alpha - \\beta z(\\pm\\gamma +
-    \\delta\\,\\mathrm{sign}\\,z)`, piecewise linear with its kink at z = 0: the grid does not
-    place a knot there, the family approximates that shape rather than containing it.
+    \\delta\\,\\mathrm{sign}\\,z)`, piecewise linear with its kink at z = 0: the fit's grid
+    (over the range its start estimates) places no knot there on purpose and approximates
+    that shape rather than containing it.
 
     Parameters
     ----------
