@@ -370,6 +370,16 @@ BUILTIN = (
                 "dynamics of orders --na, --nb fitted by simulation error on the KP model's "
                 "output (runs at the record's sample time), exact compensator",
            fit_options=(_NA, _nb(1))),
+    Family("hammerstein-lag", "forward",
+           "hystcomp.models.hammerstein:StaticHammersteinModel",
+           f"{_IDENTIFICATION}.hammerstein:fit_static_hammerstein", "analytic", "static_size",
+           20, 10, size_label="levels",
+           inverse_model="hystcomp.models.hammerstein:StaticHammersteinInverse", tags={"timed"},
+           options={"input_time_constant": None},
+           help="Hammerstein model over a static KP model behind a first-order input lag (its "
+                "time constant fitted; records at several rates), then linear dynamics of "
+                "orders --na, --nb, exact compensator (a lead after the KP inverse)",
+           fit_options=(_NA, _nb(1))),
     Family("hysteretic-oscillator", "forward",
            "hystcomp.models.oscillator:HystereticOscillatorModel",
            f"{_IDENTIFICATION}.oscillator:fit_hysteretic_oscillator", "none", "n_operators", 10,

@@ -472,31 +472,43 @@ def hammerstein_step(x, params, state):
 
 @composition()
 def static_hammerstein(static_step):
-    """Hammerstein model y = c + G(q)[S[u] - c] over a static model kernel S, or its inverse
-    over the kernel of S's inverse (theory section 17).
+    """Hammerstein model y = c + G(q)[S[L[u]] - c] over a static model kernel S, L a first-order
+    input lag, or its inverse over the kernel of S's inverse (theory section 17).
 
-    ``params = (static_params, n_static, a, b, offset, inverse)`` with ``a = [a_1..a_na]``,
-    ``b = [b_0..b_{nb-1}]``; ``state = [static state (n_static), g(k-1) .. g(k-na),
-    w(k-1) .. w(k-nb+1)]``. Forward (``inverse`` False): w(k) = S[u](k) - c,
+    ``params = (static_params, n_static, a, b, offset, inverse, lag)`` with ``a = [a_1..a_na]``,
+    ``b = [b_0..b_{nb-1}]`` and ``lag`` = e^(-T_s/tau) of L (0: no lag, L = 1);
+    ``state = [static state (n_static), g(k-1) .. g(k-na), w(k-1) .. w(k-nb+1)]``, then
+    x(k-1), the lagged input, when ``lag`` > 0. Forward (``inverse`` False):
+    x(k) = lag x(k-1) + (1 - lag) u(k), w(k) = S[x](k) - c,
     g(k) = -sum_i a_i g(k-i) + sum_j b_j w(k-j) and y(k) = g(k) + c. Inverse: ``x`` is the
-    desired output, g(k) = x - c, w(k) = (g(k) + sum_i a_i g(k-i) - sum_{j>=1} b_j w(k-j)) / b_0
-    and ``static_step`` (S's inverse) maps w(k) + c to the command. Both shift g(k) and w(k)
+    desired output, g(k) = x - c, w(k) = (g(k) + sum_i a_i g(k-i) - sum_{j>=1} b_j w(k-j)) / b_0,
+    ``static_step`` (S's inverse) maps w(k) + c to the lagged command x(k) and the lead
+    u(k) = (x(k) - lag x(k-1)) / (1 - lag) to the command. Both shift g(k) and w(k) (and x(k))
     into the state.
     """
 
     def static_hammerstein_step(x, params, state):
-        sparams, ns, a, b, offset, inverse = params
+        sparams, ns, a, b, offset, inverse, lag = params
         na = a.size
         nb = b.size
-        check_state(state, ns + na + nb - 1)
+        nl = 1 if lag > 0.0 else 0
+        check_state(state, ns + na + nb - 1 + nl)
         gs = state[ns:ns + na]
         ws = state[ns + na:ns + na + nb - 1]
+        last = ns + na + nb - 1
         acc = _lti_past(a, b, gs, ws)
         if inverse:
             g = x - offset
             w = (g - acc) / b[0]
             out = static_step(w + offset, sparams, state[:ns])
+            if nl:
+                lagged = out
+                out = (lagged - lag * state[last]) / (1.0 - lag)
+                state[last] = lagged
         else:
+            if nl:
+                x = lag * state[last] + (1.0 - lag) * x
+                state[last] = x
             w = static_step(x, sparams, state[:ns]) - offset
             g = acc + b[0] * w
             out = g + offset

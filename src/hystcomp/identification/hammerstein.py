@@ -32,6 +32,7 @@ rejects: the fitted G is stable (and minimum phase, so the model has a stable co
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -48,6 +49,7 @@ from ..plants import DEFAULT_SAMPLE_TIME
 from .estimators import ConstrainedLS
 from .families import _record, _result
 from .fit import REGULARIZATION, FitResult, check_determined, fit_model, threshold_grid
+from .rate_pi import _search_range, search_time_constant, time_constant_grid
 
 __all__ = ["fit_hammerstein", "fit_static_hammerstein"]
 
@@ -351,28 +353,35 @@ class _DynamicsError:
 
 def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", static=None,
                            na: int = 2, nb: int = 1, sample_time: float = DEFAULT_SAMPLE_TIME,
-                           start: int = 0, stop: int | None = None, max_radius: float = 0.9999,
-                           max_zero_radius: float = 0.99, iterations: int = 100,
-                           tolerance: float = 1e-10, check: bool = True,
+                           input_time_constant: float | None = 0.0,
+                           time_constant_range=None, start: int = 0, stop: int | None = None,
+                           max_radius: float = 0.9999, max_zero_radius: float = 0.99,
+                           iterations: int = 100, tolerance: float = 1e-10, check: bool = True,
                            input_unit: str = "", output_unit: str = "") -> FitResult:
-    """Fit a :class:`~hystcomp.models.StaticHammersteinModel`: a static model S, then G by
-    free-run output error with S's output as G's input.
+    """Fit a :class:`~hystcomp.models.StaticHammersteinModel`: an input lag L, a static model
+    S, then G by free-run output error with S's output as G's input.
 
     .. math::
 
-        \\min_{a, b} \\sum_k \\bigl(y(k) - c - G_{a,b}(q)[S[u] - c](k)\\bigr)^2,
+        \\min_{a, b} \\sum_k \\bigl(y(k) - c - G_{a,b}(q)[S[L_{\\tau}[u]] - c](k)\\bigr)^2,
         \\qquad B(1) = A(1)
 
     (:ref:`theory §17 <theory-17>`), with :math:`c` S's first output on the window (G
     starts at rest there). S is ``static`` as given (e.g. fitted on a slow part of the
-    record, where the lags open no loops) or the family ``base`` fitted to the window at
-    ``static_size``. The start is the ARX fit of :math:`y - c` on :math:`w = S[u] - c`
+    record, where the lags open no loops) or the family ``base`` fitted at ``static_size``
+    to the window of the lagged input :math:`L_\\tau[u]` (L = 1 for :math:`\\tau = 0`). The
+    start is the ARX fit of :math:`y - c` on :math:`w = S[L_\\tau[u]] - c`
     (unstable poles reflected), scaled to unit static gain; the refinement is
     :func:`scipy.optimize.least_squares` over :math:`a_1..a_{n_a}, b_1..b_{n_b-1}`
     (:math:`b_0 = 1 + \\sum a - \\sum_{j \\ge 1} b_j`) with the exact Jacobian of
     :func:`fit_hammerstein`; a trial with a pole outside ``max_radius`` or a zero outside
     ``max_zero_radius`` is rejected, so G is stable and minimum phase and the model has a
-    stable exact compensator.
+    stable exact compensator. With ``input_time_constant=None``, :math:`\\tau` is searched
+    as :func:`~hystcomp.identification.fit_rate_pi` searches its rate's time constant: the
+    fit above (S refitted unless given, then G) at 0 and at log-spaced values of
+    ``time_constant_range``, then a bounded search of :math:`\\ln\\tau` between the best
+    value's neighbours, the lowest squared output error kept
+    (:func:`~hystcomp.identification.rate_pi.search_time_constant`).
 
     Parameters
     ----------
@@ -391,6 +400,12 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
         reproduce``'s rates section).
     sample_time : float, default :data:`hystcomp.plants.DEFAULT_SAMPLE_TIME`
         :math:`T_s` of the record, s.
+    input_time_constant : float or None, default 0
+        A fixed :math:`\\tau \\ge 0` (s) of the input lag (0: none, the model of S then G), or
+        None to search it.
+    time_constant_range : (float, float), optional
+        With ``input_time_constant=None``: the search interval ``0 <= low < high`` of
+        :math:`\\tau` (s), by default ``(0, D/100)`` with ``D`` the window's duration.
     start, stop : int
         Fit window (the model runs from rest at sample 0).
     max_radius, max_zero_radius : float in (0, 1), default 0.9999, 0.99
@@ -407,8 +422,11 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
     Returns
     -------
     FitResult
-        ``settings`` has the static family, the orders, the start's and the fit's RMSE over
-        the fitted rows, the evaluations, ``pole_radius`` and ``zero_radius``.
+        ``settings`` has the static family, the orders, ``input_time_constant`` (the
+        result's) and ``time_constant_range`` (None for a fixed one), the start's and the
+        fit's RMSE over the fitted rows, the evaluations of G's refinement (summed over the
+        time constants tried, ``time_constants`` of them), ``pole_radius`` and
+        ``zero_radius``.
 
     Raises
     ------
@@ -434,38 +452,79 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
     n_iter = as_int(iterations, "iterations", owner, low=1)
     tol = as_float(tolerance, "tolerance", owner, low=0.0, low_open=True)
     check_determined(k1 - kf - max(n_a, n_b - 1), n_a + n_b - 1, owner)
+    if input_time_constant is not None:
+        taus = [as_float(input_time_constant, "input_time_constant", owner, low=0.0)]
+        tau_range = None
+    else:
+        tau_range = (_search_range(time_constant_range, "time_constant_range", owner)
+                     if time_constant_range is not None else (0.0, 0.01 * (k1 - k0) * ts))
+        taus = time_constant_grid(tau_range, ts)
     if static is None:
         fam = family(base)
         if fam.role != "forward" or "timed" in fam.tags or fam.inverse == "none":
             raise ValidationError(f"base of {owner} must be a rate-independent forward family "
                                   f"with an inverse; got {base!r}")
-        static = fam.fit_model(us, ys, start=k0, stop=k1, **{fam.size: size},
-                               input_unit=input_unit, output_unit=output_unit).model
-    fam = _static_family(static, owner)
-
-    v = static(us)
-    c = float(v[kf])
-    w, target = v - c, ys - c
-    a0, b0, gain = _arx_start(w, target, n_a, n_b, kf, k1, radius, owner, "the static model")
-    x0 = np.concatenate((a0, b0[1:] / gain))
-    problem = _DynamicsError(w, target, slice(kf, k1), n_a, radius, zero_radius)
-    if not _feasible(*problem.parts(x0), radius, zero_radius):  # no zeros: a feasible start
-        x0[n_a:] = 0.0
-    if x0.size:
-        with threadpool_limits(1, user_api="blas"):
-            fit = least_squares(problem.residual, x0, jac=problem.jacobian, method="trf",
-                                x_scale="jac", ftol=tol, xtol=tol, max_nfev=n_iter)
-        x, evaluations = fit.x, int(fit.nfev)
     else:
-        x, evaluations = x0, 0
-    a, b = problem.parts(x)
-    model = StaticHammersteinModel(static, a, b, ts, c, input_unit=input_unit,
+        fam = _static_family(static, owner)
+    fits: dict[float, tuple[float, dict]] = {}
+
+    def fit_at(tau: float) -> tuple[float, dict]:
+        """The squared output error and the parts of the fit with the input lag ``tau``."""
+        from scipy.signal import lfilter
+
+        if tau in fits:
+            return fits[tau]
+        lam = math.exp(-ts / tau) if tau > 0 else 0.0
+        x = lfilter([1.0 - lam], [1.0, -lam], us) if lam > 0 else us
+        s = static if static is not None else fam.fit_model(
+            x, ys, start=k0, stop=k1, **{fam.size: size}, input_unit=input_unit,
+            output_unit=output_unit).model
+        v = s(x)
+        c = float(v[kf])
+        w, target = v - c, ys - c
+        try:
+            a0, b0, gain = _arx_start(w, target, n_a, n_b, kf, k1, radius, owner,
+                                      "the static model")
+        except ValidationError as exc:   # in a search: this lag ranks last
+            if len(taus) == 1:
+                raise
+            fits[tau] = (math.inf, {"refused": exc, "evaluations": 0})
+            return fits[tau]
+        x0 = np.concatenate((a0, b0[1:] / gain))
+        problem = _DynamicsError(w, target, slice(kf, k1), n_a, radius, zero_radius)
+        if not _feasible(*problem.parts(x0), radius, zero_radius):  # no zeros: feasible
+            x0[n_a:] = 0.0
+        if x0.size:
+            with threadpool_limits(1, user_api="blas"):
+                fit = least_squares(problem.residual, x0, jac=problem.jacobian, method="trf",
+                                    x_scale="jac", ftol=tol, xtol=tol, max_nfev=n_iter)
+            theta, evaluations = fit.x, int(fit.nfev)
+        else:
+            theta, evaluations = x0, 0
+        rms = problem.rmse(theta)
+        fits[tau] = (rms ** 2, {"static": s, "parts": problem.parts(theta), "offset": c,
+                                "tau": tau, "start_rmse": problem.rmse(x0), "fit_rmse": rms,
+                                "evaluations": evaluations})
+        return fits[tau]
+
+    if len(taus) == 1:
+        _, best = fit_at(taus[0])
+    else:
+        _, best = search_time_constant(taus, fit_at, lambda tau, _: fit_at(tau))
+        if "refused" in best:
+            raise best["refused"]
+    a, b = best["parts"]
+    model = StaticHammersteinModel(best["static"], a, b, ts, best["offset"],
+                                   input_time_constant=best["tau"], input_unit=input_unit,
                                    output_unit=output_unit)
     settings = {"model": "hammerstein-static", "static": fam.name, "na": n_a, "nb": n_b,
-                "sample_time": ts, "max_radius": radius, "max_zero_radius": zero_radius,
-                "start_rmse": problem.rmse(x0), "fit_rmse": problem.rmse(x),
-                "evaluations": evaluations, "pole_radius": model.pole_radius,
-                "zero_radius": model.zero_radius}
+                "sample_time": ts, "input_time_constant": best["tau"],
+                "time_constant_range": None if tau_range is None else list(tau_range),
+                "time_constants": len(fits), "max_radius": radius,
+                "max_zero_radius": zero_radius, "start_rmse": best["start_rmse"],
+                "fit_rmse": best["fit_rmse"],
+                "evaluations": sum(f[1]["evaluations"] for f in fits.values()),
+                "pole_radius": model.pole_radius, "zero_radius": model.zero_radius}
     if check:
         model.inverse()   # InversionError if not compensable (not expected: kept feasible)
     return _result(model, us, ys, k0, k1, kf, history, settings, t0, check, inverse=False)

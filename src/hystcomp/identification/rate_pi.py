@@ -44,8 +44,8 @@ from .estimators import BoundedLS, ConstrainedLS
 from .families import _record, _result
 from .fit import REGULARIZATION, FitResult, check_determined, fit_model, threshold_grid
 
-__all__ = ["fit_rate_pi", "rate_weight_bound", "TIME_CONSTANT_GRID", "TIME_CONSTANT_TOLERANCE",
-           "GRID_TOLERANCE"]
+__all__ = ["fit_rate_pi", "rate_weight_bound", "time_constant_grid", "search_time_constant",
+           "TIME_CONSTANT_GRID", "TIME_CONSTANT_TOLERANCE", "GRID_TOLERANCE"]
 
 #: Log-spaced values of the rate's time constant the search of :func:`fit_rate_pi` tries first.
 TIME_CONSTANT_GRID = 8
@@ -54,6 +54,48 @@ TIME_CONSTANT_TOLERANCE = 0.01
 #: Tolerance of the search for :math:`\\beta` at the grid's time constants, as a fraction of
 #: ``rate_range`` (``tolerance`` applies in the refinement).
 GRID_TOLERANCE = 0.01
+
+
+def time_constant_grid(tau_range: tuple[float, float], sample_time: float) -> list[float]:
+    """The first values of a time-constant search over ``tau_range``: 0 when the range starts
+    there, then :data:`TIME_CONSTANT_GRID` log-spaced values from ``max(low, T_s/10)`` to
+    ``high`` (none when that is empty).
+
+    Examples
+    --------
+    >>> [f"{t:g}" for t in time_constant_grid((0.0, 1e-3), 1e-4)][:3]
+    ['0', '1e-05', '1.9307e-05']
+    """
+    lo = max(tau_range[0], 0.1 * sample_time)
+    return ([0.0] if tau_range[0] == 0 else []) + list(
+        np.geomspace(lo, tau_range[1], TIME_CONSTANT_GRID) if lo < tau_range[1] else [])
+
+
+def search_time_constant(taus: list[float], coarse, refine):
+    """The best ``(cost, fit)`` of a time constant searched on the grid ``taus``: ``coarse(tau)``
+    at each, then ``refine(tau, best_coarse)`` at the best grid value and, when it is positive,
+    along a bounded search of :math:`\\ln\\tau` between its positive neighbours to
+    :data:`TIME_CONSTANT_TOLERANCE` (``minimize_scalar``), the lower refined cost kept. Both
+    callables return ``(cost, fit)``; ``refine`` is called once per time constant."""
+    grid = [coarse(tau) for tau in taus]
+    best = int(np.argmin([g[0] for g in grid]))
+    refined: dict[float, tuple] = {}
+
+    def fine(tau: float):
+        if tau not in refined:
+            refined[tau] = refine(tau, grid[best])
+        return refined[tau]
+
+    logs = [i for i, tau in enumerate(taus) if tau > 0]
+    candidates = [fine(taus[best])]
+    if taus[best] > 0 and len(logs) > 1:
+        i = logs.index(best)
+        found = minimize_scalar(lambda t: fine(math.exp(t))[0], method="bounded",
+                                bounds=(math.log(taus[logs[max(i - 1, 0)]]),
+                                        math.log(taus[logs[min(i + 1, len(logs) - 1)]])),
+                                options={"xatol": TIME_CONSTANT_TOLERANCE})
+        candidates.append(fine(math.exp(float(found.x))))
+    return min(candidates, key=lambda f: f[0])
 
 
 def _search_range(value, name: str, owner: str) -> tuple[float, float]:
@@ -233,9 +275,7 @@ def fit_rate_pi(u, y, *, n_operators: int = 20, thresholds=None,
         tau_range = (_search_range(time_constant_range, "time_constant_range", owner)
                      if time_constant_range is not None
                      else (0.0, 0.1 * (k1 - k0) * ts))
-        lo = max(tau_range[0], 0.1 * ts)
-        taus = ([0.0] if tau_range[0] == 0 else []) + list(
-            np.geomspace(lo, tau_range[1], TIME_CONSTANT_GRID) if lo < tau_range[1] else [])
+        taus = time_constant_grid(tau_range, ts)
     r = (threshold_grid(window, n) if thresholds is None
          else as_thresholds(thresholds, "thresholds", owner))
     check_determined(k1 - kf, r.size + 2, owner)
@@ -277,27 +317,11 @@ def fit_rate_pi(u, y, *, n_operators: int = 20, thresholds=None,
     static = None if fixed is not None else fit_at(range_at(taus[0])[0], taus[0])[0]
     if len(taus) == 1:
         sse, model = best_at(taus[0])
-    else:   # a coarse grid, then ln(tau) refined between the best's neighbours
-        grid = [best_at(tau, coarse=True) for tau in taus]
-        best = int(np.argmin([g[0] for g in grid]))
-        near = grid[best][1].rate_weight
-        refined: dict[float, tuple[float, RatePIModel]] = {}
-
-        def refine(tau: float) -> tuple[float, RatePIModel]:
-            if tau not in refined:
-                refined[tau] = best_at(tau, near=near)
-            return refined[tau]
-
-        logs = [i for i, tau in enumerate(taus) if tau > 0]
-        candidates = [refine(taus[best])]
-        if taus[best] > 0 and len(logs) > 1:
-            i = logs.index(best)
-            found = minimize_scalar(lambda t: refine(math.exp(t))[0], method="bounded",
-                                    bounds=(math.log(taus[logs[max(i - 1, 0)]]),
-                                            math.log(taus[logs[min(i + 1, len(logs) - 1)]])),
-                                    options={"xatol": TIME_CONSTANT_TOLERANCE})
-            candidates.append(refine(math.exp(float(found.x))))
-        sse, model = min(candidates, key=lambda f: f[0])
+    else:   # a coarse grid, then ln(tau) refined between the best's neighbours, each beta
+        # searched near the grid's best
+        sse, model = search_time_constant(
+            taus, lambda tau: best_at(tau, coarse=True),
+            lambda tau, grid_best: best_at(tau, near=grid_best[1].rate_weight))
     rows = k1 - kf
     settings = {"model": "rate-pi", "n_operators": int(r.size), "sample_time": ts,
                 "rate_weight": model.rate_weight,

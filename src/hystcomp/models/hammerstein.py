@@ -21,6 +21,7 @@ G, :math:`B(1) = A(1)`: the static loop (the output after the dynamics settle) i
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -287,12 +288,15 @@ class _StaticHammerstein(_Dynamics, KernelModel):
     _inverse_form = False
 
     def __init__(self, static, a, b, sample_time: float, offset: float = 0.0, *,
-                 input_unit: str = "", output_unit: str = "") -> None:
+                 input_time_constant: float = 0.0, input_unit: str = "",
+                 output_unit: str = "") -> None:
         name = type(self).__name__
         _static_family(static, name)
         self.static = static
         self.offset = as_float(offset, "offset", name)
         av, bv = self._set_dynamics(a, b, sample_time, name)
+        self.input_time_constant = as_float(input_time_constant, "input_time_constant", name,
+                                            low=0.0)
         self.input_unit = check_unit(input_unit, "input_unit", name)
         self.output_unit = check_unit(output_unit, "output_unit", name)
         if self._inverse_form:
@@ -301,24 +305,36 @@ class _StaticHammerstein(_Dynamics, KernelModel):
         else:
             sk = static.kernel()
         ns = sk.initial_state.size
+        lag = self.input_lag
         self._kernel = Kernel(_k.static_hammerstein(sk.step),
-                              (sk.params, ns, av, bv, self.offset, self._inverse_form),
-                              np.concatenate((sk.initial_state, np.zeros(av.size + bv.size - 1))))
+                              (sk.params, ns, av, bv, self.offset, self._inverse_form, lag),
+                              np.concatenate((sk.initial_state,
+                                              np.zeros(av.size + bv.size - 1 + (lag > 0)))))
+
+    @property
+    def input_lag(self) -> float:
+        """The pole :math:`e^{-T_s/\\tau_{in}}` of the input lag L (0 for
+        :math:`\\tau_{in} = 0`: no lag)."""
+        tau = self.input_time_constant
+        return math.exp(-self.sample_time / tau) if tau > 0 else 0.0
 
     @property
     def n_static(self) -> int:
         """Length of the static part's state at the start of this model's state."""
-        return self.n_state - self.a.size - self.b.size + 1
+        return self.n_state - self.a.size - self.b.size + 1 - (self.input_lag > 0)
 
     def _fields(self) -> dict[str, Any]:
         """The model-file fields: ``static`` is the static model's, with its ``model_type``."""
         s = self.static
         return {"static": {"model_type": s.model_type, **s.to_dict()}, "a": self.a,
-                "b": self.b, "sample_time": self.sample_time, "offset": self.offset}
+                "b": self.b, "sample_time": self.sample_time, "offset": self.offset,
+                "input_time_constant": self.input_time_constant}
 
     @classmethod
     def from_dict(cls, doc: dict[str, Any]):
         """The model of :meth:`to_dict`'s fields; the file keys are ignored.
+
+        A file without ``input_time_constant`` (written before the input lag) has none (0).
 
         Raises
         ------
@@ -329,9 +345,10 @@ class _StaticHammerstein(_Dynamics, KernelModel):
                                 str_field)
 
         model = nested_model(doc, "static", cls.__name__, registered_models())
+        tau = number_field(doc, "input_time_constant") if "input_time_constant" in doc else 0.0
         return cls(model, number_list(doc, "a"), number_list(doc, "b"),
                    number_field(doc, "sample_time"), number_field(doc, "offset"),
-                   input_unit=str_field(doc, "input_unit"),
+                   input_time_constant=tau, input_unit=str_field(doc, "input_unit"),
                    output_unit=str_field(doc, "output_unit"))
 
     def check_invertible(self) -> None:
@@ -346,23 +363,30 @@ class _StaticHammerstein(_Dynamics, KernelModel):
 
     def __repr__(self) -> str:
         na, nb = self.orders
+        lag = (f", input_time_constant={self.input_time_constant:g}"
+               if self.input_time_constant > 0 else "")
         return (f"{type(self).__name__}({type(self.static).__name__}, na={na}, nb={nb}, "
-                f"sample_time={self.sample_time:g})")
+                f"sample_time={self.sample_time:g}{lag})")
 
 
 @register_model()
 class StaticHammersteinModel(_StaticHammerstein):
-    """Hammerstein model over any invertible rate-independent model S: S, then stable linear
-    dynamics G.
+    """Hammerstein model over any invertible rate-independent model S: an optional
+    first-order input lag L, S, then stable linear dynamics G.
 
     .. math::
 
         y(k) = g(k) + c,\\qquad
         g(k) = -\\sum_{i=1}^{n_a} a_i\\,g(k-i) + \\sum_{j=0}^{n_b-1} b_j\\,w(k-j),\\qquad
-        w = S[u] - c
+        w = S[x] - c,\\qquad x(k) = \\lambda\\,x(k-1) + (1 - \\lambda)\\,u(k)
 
     (:ref:`theory §17 <theory-17>`), G as in :class:`HammersteinModel` (unit static gain, so
-    the static loop after the dynamics settle is S's own).
+    the static loop after the dynamics settle is S's own) and L the ZOH discretisation of
+    :math:`1/(1 + \\tau_{in} s)`, :math:`\\lambda = e^{-T_s/\\tau_{in}}` (unit DC gain, the
+    output at the end of the sample as for G). A lag before the hysteresis is what dynamics
+    after it cannot represent: a coil's lag ahead of the material, or switching fields that
+    move outwards by :math:`\\beta|\\dot u|` (to first order the hysteresis of
+    :math:`u - \\beta\\dot u \\approx u(t - \\beta)`, :ref:`theory §19 <theory-19>`).
 
     Parameters
     ----------
@@ -378,12 +402,14 @@ class StaticHammersteinModel(_StaticHammerstein):
     offset : float, default 0
         c: the level G starts from at rest (the rest state, all past g and w zero, is an
         equilibrium where S outputs c); it does not change the settled output.
+    input_time_constant : float, default 0
+        :math:`\\tau_{in} \\ge 0`, s, of L; 0: no lag (the model is S then G, bitwise).
     input_unit, output_unit : str
 
     Notes
     -----
-    State ``[S's state, g(k-1) .. g(k-na), w(k-1) .. w(k-nb+1)]``; S's rest state, then
-    zeros at rest. Kernel: :func:`hystcomp._kernels.models.static_hammerstein` over S's
+    State ``[S's state, g(k-1) .. g(k-na), w(k-1) .. w(k-nb+1)]``, then ``x(k-1)`` with an
+    input lag; S's rest state, then zeros at rest (the lag at rest at u = 0). Kernel: :func:`hystcomp._kernels.models.static_hammerstein` over S's
     kernel (one kernel for :meth:`step` and batch runs). :meth:`inverse` is the exact
     compensator.
 
@@ -406,7 +432,9 @@ class StaticHammersteinModel(_StaticHammerstein):
         """
         self.check_invertible()
         return StaticHammersteinInverse(self.static, self.a, self.b, self.sample_time,
-                                        self.offset, input_unit=self.output_unit,
+                                        self.offset,
+                                        input_time_constant=self.input_time_constant,
+                                        input_unit=self.output_unit,
                                         output_unit=self.input_unit)
 
     def inverse_state(self, state=None) -> np.ndarray:
@@ -420,14 +448,18 @@ class StaticHammersteinModel(_StaticHammerstein):
 @register_model()
 class StaticHammersteinInverse(_StaticHammerstein):
     """The exact compensator of the :class:`StaticHammersteinModel` with these parameters:
-    the stable inverse of G, then S's inverse (:ref:`theory §17 <theory-17>`):
+    the stable inverse of G, then S's inverse, then the lead that inverts the input lag
+    (:ref:`theory §17 <theory-17>`):
 
     .. math::
 
         w(k) = \\frac{1}{b_0}\\Bigl(g_d(k) + \\sum_{i=1}^{n_a} a_i\\,g_d(k-i)
-               - \\sum_{j=1}^{n_b-1} b_j\\,w(k-j)\\Bigr),\\qquad u(k) = S^{-1}[w + c](k)
+               - \\sum_{j=1}^{n_b-1} b_j\\,w(k-j)\\Bigr),\\qquad x(k) = S^{-1}[w + c](k),
+        \\qquad u(k) = \\frac{x(k) - \\lambda\\,x(k-1)}{1 - \\lambda}
 
-    with :math:`g_d = y_d - c`. As for :class:`HammersteinInverse`, no preview is needed and
+    with :math:`g_d = y_d - c` (no lead without a lag, :math:`\\lambda = 0`). The lead is
+    exact (L has relative degree 0) and stable; it amplifies what changes in one sample by
+    :math:`1/(1 - \\lambda)`, so the command is as smooth as the reference. As for :class:`HammersteinInverse`, no preview is needed and
     a minimum-phase G keeps the recursion stable; S's inverse is ``static.inverse()`` (exact,
     or by bisection for ``kp``), started from ``static.inverse_state()``. The parameters are
     those of the forward model (units swapped).
@@ -443,5 +475,7 @@ class StaticHammersteinInverse(_StaticHammerstein):
     def inverse(self) -> StaticHammersteinModel:
         """The forward model this compensator inverts."""
         return StaticHammersteinModel(self.static, self.a, self.b, self.sample_time,
-                                      self.offset, input_unit=self.output_unit,
+                                      self.offset,
+                                      input_time_constant=self.input_time_constant,
+                                      input_unit=self.output_unit,
                                       output_unit=self.input_unit)

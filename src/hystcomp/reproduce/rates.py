@@ -15,14 +15,17 @@ validation record (at ``validation_frequencies``), none at a tracked rate. Compa
   take the loops the lags open for hysteresis);
 * **rate_aware**: the best family of ``rate_candidates`` (models with dynamics or
   rate-dependent thresholds at the record's sample time), fitted to the whole record; a
-  family whose fit takes a ``static`` model (``hammerstein-static``) is fitted over the best
-  static one, its linear dynamics only to the whole record.
+  family whose fit takes a ``static`` model (``hammerstein-static``, ``hammerstein-lag``) is
+  fitted over the best static one, its linear dynamics (and input lag) only to the whole
+  record.
 
 Each family at its registry's quick size (:mod:`hystcomp.model_registry`); the best of a group
 is the lowest free-run NRMSE of the output on the validation record. Each model is
 compensated by its exact inverse (:class:`~hystcomp.control.InverseFeedforward`), open loop and
-hybrid u = sat(H⁻¹[r] + PID(e)) (:func:`~hystcomp.problems.msma.make_hybrid`, the ``[pid]``
-hand-tuned gains for all), on the one-sided reference ``offset - amplitude cos(2 pi f t)`` of
+hybrid u = sat(H⁻¹[r] + PID(e)) (:func:`~hystcomp.problems.msma.make_hybrid`, one rule for
+all, :func:`hybrid_gains`: the ``[pid]`` hand-tuned Kp alone with ``proportional``, the
+default, as no gain is tuned on this plant: an exact inverse of the lags leaves the
+integral nothing to remove over a tracked period but adds its phase lag), on the one-sided reference ``offset - amplitude cos(2 pi f t)`` of
 ``[reference]`` at each of ``frequencies``, ``periods`` periods, scored over the last one. The
 figure of merit is the error rate, 100 max|e| / reference range (%), of the measured output.
 With ``workers=2`` the section runs in the sections worker after ``compensators``
@@ -75,6 +78,7 @@ _KEYS = {
 RULES: dict[str, Rule] = {
     f"{NAME}.rate_weight": Rule(float, low=0, high=1.0),
     **{f"{NAME}.{k}": r for k, r in _KEYS.items()},
+    f"{NAME}.proportional": Rule(bool),
     f"{NAME}.check_frequencies": _FREQUENCY,
     f"{NAME}.check_factor": Rule(float, low=1.0),
     **{f"{NAME}.quick.{k}": _KEYS[k] for k in ("periods", "n_operators", "static_candidates",
@@ -183,7 +187,7 @@ class RatesSection:
                  f"MSMA with `rate_weight` {s['rate_weight']:g} s (switching fields move by "
                  "rate_weight |dB/dt|); error rate (100 max|e| / reference range, %, measured "
                  f"output) over the last of {s['periods']} periods at each rate; hybrid gains "
-                 "[pid] hand_tuned.", "",
+                 f"{_gains_words(s)}.", "",
                  f"| method | loop | {heads} |", "|---|---|" + "---|" * len(self.frequencies)]
         for m, label in METHODS.items():
             name = self.chosen[m]
@@ -221,6 +225,10 @@ class RatesSection:
         return lines
 
 
+def _gains_words(s: dict[str, Any]) -> str:
+    return "[pid] hand_tuned Kp alone (Ki = Kd = 0)" if s["proportional"] else "[pid] hand_tuned"
+
+
 def check_note(section: RatesSection) -> str:
     """Whether each method's hybrid at the checked rates stays within ``check_factor`` times
     its own figure at the first rate, with the ratios it rests on."""
@@ -241,6 +249,13 @@ def check_note(section: RatesSection) -> str:
     return (f"hybrid at {checked} Hz <= {s['check_factor']:g} x its own {first:g} Hz error "
             f"rate: " + "; ".join(parts) + ". The lowest hybrid error rate there: "
             + ", ".join(lowest) + ".")
+
+
+def hybrid_gains(cfg: dict[str, Any]) -> list[float]:
+    """``[Kp, Ki, Kd]`` of every method's hybrid: ``[pid]`` ``hand_tuned``, or with
+    ``[rates] proportional`` its Kp alone (Ki = Kd = 0)."""
+    kp, ki, kd = cfg["pid"]["hand_tuned"]
+    return [kp, 0.0, 0.0] if cfg[NAME]["proportional"] else [kp, ki, kd]
 
 
 def _score(model, data: Dataset) -> float:
@@ -341,7 +356,7 @@ def _run(cfg: dict[str, Any], noise_seed: int) -> RatesSection:
         return Replay(ff, reference)
 
     rc = cfg["reference"]
-    gains = cfg["pid"]["hand_tuned"]
+    gains = hybrid_gains(cfg)
     sims: dict[tuple[str, str, float], SimulationResult] = {}
     for f in s["frequencies"]:
         n = int(round(s["periods"] / f / ts))
