@@ -101,8 +101,8 @@ def test_every_list_of_families_derives_from_the_registry():
     from hystcomp.models.bisection import _forward_types
 
     assert list(FAMILIES) == ["pi", "mpi", "gpi", "kp", "preisach", "pi-creep", "rate-pi",
-                              "rate-pi-lp", "hammerstein", "hammerstein-static", "hammerstein-lag",
-                              "hysteretic-oscillator", "pi-poly",
+                              "rate-pi-lp", "hammerstein", "hammerstein-static",
+                              "hammerstein-lag", "hysteretic-oscillator", "pi-poly",
                               "inverse-pi"]
     assert list(candidate_fits()) == ["pi", "mpi", "gpi", "kp", "preisach"]
     assert set(_forward_types().values()) == {GeneralizedPIModel, KPModel, PreisachModel}

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from hystcomp.errors import ConfigError
+from hystcomp.model_registry import family
 from hystcomp.reproduce import load_config, rates, results_dict
 
 FREQUENCIES = (1.0, 5.0, 20.0, 50.0)
@@ -162,8 +163,9 @@ def test_bad_rates_config_is_refused_naming_the_key(tmp_path, text, message):
 
 def test_a_rate_candidate_that_takes_a_static_model_is_fitted_over_the_given_one():
     """``hammerstein-static`` among the rate candidates keeps the static model it is given
-    (the section passes its best static one) and fits only its dynamics; the others ignore
-    it."""
+    (the section passes its best static one) and fits only its dynamics; ``hammerstein-lag``
+    refits that model's family at its quick size on the given rows of each lagged input (no
+    lag here: the plant has none); the others ignore it."""
     from hystcomp.datasets import Dataset
     from hystcomp.models import HammersteinModel, PIModel
 
@@ -173,11 +175,15 @@ def test_a_rate_candidate_that_takes_a_static_model_is_fitted_over_the_given_one
     plant = HammersteinModel(1.0, [0.1, 0.2], [0.3, 0.2], [-0.9], [0.1], ts, 0.1)
     data = Dataset(t, u, plant(u))
     static = PIModel(1.0, [0.1, 0.2], [0.3, 0.2], 0.1)        # the plant's static part
-    name, model, table = rates._best(["rate-pi", "hammerstein-static"], data, data, ts,
-                                     static)
+    given = ("pi", static, slice(0, 2000, 2))
+    name, model, table = rates._best(["rate-pi", "hammerstein-static"], data, data, ts, given)
     assert {row["name"] for row in table} == {"rate-pi", "hammerstein-static"}
     assert name == "hammerstein-static" and table[0]["validation_nrmse_percent"] < 1e-6
-    over = rates._best(["hammerstein-static"], data, data, ts, static)[1]
+    over = rates._best(["hammerstein-static"], data, data, ts, given)[1]
+    lag = rates._best(["hammerstein-lag"], data, data, ts, given)[1]
+    refit = family("pi").fit_model(u[:2000:2], plant(u)[:2000:2],
+                                   n_operators=family("pi").quick_size).model
+    assert lag.input_time_constant == 0.0 and lag.static == refit
     assert over.static is static and over.sample_time == ts
     # the plant's lag exactly (its second pole at 0: the plant has one)
     np.testing.assert_allclose(np.sort(np.abs(over.poles)), [0.0, 0.9], atol=1e-6)

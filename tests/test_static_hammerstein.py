@@ -3,7 +3,10 @@ composed kernel against hand calculations and against the static model with G = 
 == batch bitwise (mpi, gpi and the bisection-inverted kp), the exact compensator to round-off
 from rest and from a moving state, the fit (recovery of its own class on another grid, its
 static part fitted on a slow segment; the plain ``hammerstein`` cannot), refusals, the
-registry and model files."""
+registry and model files. Its input lag (``hammerstein-lag``): by hand and against S then G
+on the lagged input, streaming == batch, the lead inverse, model files, the search of its
+time constant (recovered on its own class, and on the MSMA the coil's plus the rate
+dependence's) and its options from both sides."""
 
 from __future__ import annotations
 
@@ -232,3 +235,172 @@ def test_registry_entry_and_model_file_round_trip(tmp_path):
 
     with pytest.raises(DataFileError, match=r"static\.model_type.*got 'NoSuchModel'"):
         load_model(tmp_path / "bad.json")
+
+
+# -- the input lag (hammerstein-lag) ---------------------------------------------------------------
+TAU = 2e-3   # s: lambda = exp(-0.5) at TS
+
+
+def _lagged(u, tau=TAU):
+    """L[u] by its recursion x(k) = lam x(k-1) + (1 - lam) u(k) from rest, written out."""
+    lam, x, out = np.exp(-TS / tau), 0.0, np.empty(len(u))
+    for k, v in enumerate(u):
+        x = lam * x + (1 - lam) * v
+        out[k] = x
+    return out
+
+
+def test_input_lag_by_hand_and_against_the_model_on_the_lagged_input():
+    # S = 2u, G = 1, c = 0, lambda = 0.5 (tau = TS / ln 2): x = 0.5, 0.75; y = 2x
+    pi = PIModel(2.0, [0.5], [0.0])
+    m = StaticHammersteinModel(pi, [], [1.0], TS, input_time_constant=TS / np.log(2.0))
+    np.testing.assert_allclose(m([1.0, 1.0]), [1.0, 1.5], rtol=0, atol=1e-15)
+    n_pi = StaticHammersteinModel(pi, [], [1.0], TS).n_state
+    assert m.n_state == n_pi + 1 and m.n_static == n_pi
+    assert m.input_lag == pytest.approx(0.5, rel=1e-15)
+    x = _sines([2.0, 30.0], cycles=2, amp=0.4)
+    for name, s in STATICS.items():
+        lagged = StaticHammersteinModel(s, A, B, TS, 0.3, input_time_constant=TAU)
+        np.testing.assert_allclose(lagged(x), _plant(s)(_lagged(x)), rtol=0, atol=1e-12)
+        # tau = 0 is the model without the lag: same state, same outputs bitwise
+        plain = StaticHammersteinModel(s, A, B, TS, 0.3, input_time_constant=0.0)
+        assert plain == _plant(s) and plain.n_state == _plant(s).n_state
+        assert np.array_equal(plain(x), _plant(s)(x)) and plain.input_lag == 0.0
+        assert lagged.n_state == plain.n_state + 1 and lagged.n_static == s.n_state
+
+
+@pytest.mark.parametrize("name", sorted(STATICS))
+def test_input_lag_streaming_equals_batch_and_its_lead_inverts_it(name):
+    m = StaticHammersteinModel(STATICS[name], A, B, TS, 0.3, input_time_constant=TAU)
+    x = _sines([3.0, 20.0], cycles=2, amp=0.4)
+    assert "step_equals_batch" in check_model(m, x)
+    whole = m(x)
+    y1, s = m.run(x[:311])
+    y2, _ = m.run(x[311:], s)
+    stream = m.stream()
+    assert np.array_equal(np.concatenate((y1, y2)), whole)
+    assert np.array_equal([stream.step(float(v)) for v in x[:200]], whole[:200])
+    inv = m.inverse()
+    assert inv.input_time_constant == TAU and inv.inverse() == m
+    istream = inv.stream(m.inverse_state())
+    assert np.array_equal([istream.step(float(r)) for r in whole[:150]],
+                          inv(whole, m.inverse_state())[:150])
+    _, moved = m.run(_sines([7.0], cycles=2, amp=0.3))
+    for state in (None, moved):
+        y = m(x, state)
+        u = inv(y, m.inverse_state(state))
+        # kp: its bisection tolerance times the lead's 1 / (1 - lambda) = 2.5
+        assert np.max(np.abs(u - x)) <= (1e-10 if name == "kp" else 1e-12)
+        assert np.max(np.abs(m(u, state) - y)) <= 1e-12   # the model of the inverse
+
+
+def test_input_lag_refusals_and_model_file(tmp_path):
+    with pytest.raises(ValidationError, match=r"input_time_constant of StaticHammersteinModel "
+                                              r"must be >= 0.*-0\.001"):
+        StaticHammersteinModel(_kp(), A, B, TS, input_time_constant=-1e-3)
+    m = StaticHammersteinModel(_kp(), A, B, TS, 0.3, input_time_constant=TAU)
+    assert "input_time_constant=0.002" in repr(m)
+    save_model(m, tmp_path / "lag.json")
+    back = load_model(tmp_path / "lag.json")
+    assert back == m and back.input_time_constant == TAU
+    # a file written before the lag existed has none
+    doc = json.loads((tmp_path / "lag.json").read_text())
+    del doc["input_time_constant"]
+    (tmp_path / "old.json").write_text(json.dumps(doc))
+    assert load_model(tmp_path / "old.json") == _plant(_kp())
+
+
+@pytest.fixture(scope="module")
+def lag_record():
+    """The own class behind the 2 ms lag, then a one-pole G (0.5: faster than the lag, so
+    that the slow segment's loop is S's behind the lag), noise-free, on a slow segment then
+    fast ones, from rest at the bottom of the range; its offset the level the fit takes for c
+    (S's output at the first lagged sample)."""
+    u = np.concatenate([0.5 - 0.45 * np.cos(2 * np.pi * f * TS * np.arange(round(n / f / TS)))
+                        for f, n in ((0.5, 2), (5.0, 4), (20.0, 4), (40.0, 4))])
+    c = float(_kp()(_lagged(u))[0])
+    truth = StaticHammersteinModel(_kp(), [-0.5], [0.5], TS, c, input_time_constant=TAU)
+    return u, truth(u), truth
+
+
+def test_fit_recovers_a_known_input_lag_and_dynamics(lag_record):
+    u, y, truth = lag_record
+    # S known: tau to the search's 1 % in ln(tau), G's pole with it
+    res = fit_static_hammerstein(u, y, static=_kp(), input_time_constant=None, na=1,
+                                 sample_time=TS)
+    assert res.settings["input_time_constant"] == pytest.approx(TAU, rel=0.02)
+    np.testing.assert_allclose(res.model.poles, [0.5], atol=2e-3)
+    assert res.settings["time_constant_range"] == [0.0, 0.01 * u.size * TS]
+    assert res.settings["time_constants"] > 9     # the grid (9 values) and the refinement
+    # S refitted on the lagged input's slow segment (every 2nd sample), on another grid (12
+    # levels against the truth's 8)
+    slow = slice(0, 4000, 2)
+    refit = fit_static_hammerstein(u, y, static_size=12, static_rows=slow,
+                                   input_time_constant=None, sample_time=TS)
+    # measured: 2.46 ms (S fitted on the slow loop keeps some of the lag's loop)
+    assert refit.settings["input_time_constant"] == pytest.approx(TAU, rel=0.3)
+    expected = fit_kp(_lagged(u, refit.settings["input_time_constant"])[slow], y[slow],
+                      n_levels=12).model      # S: the KP fit to the lagged slow rows
+    np.testing.assert_allclose(refit.model.static(u), expected(u), rtol=0, atol=1e-9)
+    # without the lag the same fit is worse on the record and held out
+    plain = fit_static_hammerstein(u, y, static_size=12, static_rows=slow, sample_time=TS)
+    assert plain.settings["input_time_constant"] == 0.0 and plain.model.input_lag == 0.0
+    x = _sines([10.0, 30.0], cycles=3)
+    err = [np.sqrt(np.mean((r.model(x) - truth(x)) ** 2)) for r in (refit, plain)]
+    # measured: fit RMSE 0.0021 against 0.0118, held out 0.0046 against 0.0123
+    assert refit.settings["fit_rmse"] < 0.3 * plain.settings["fit_rmse"]
+    assert err[0] < 0.5 * err[1]
+
+
+def test_fit_input_lag_options_from_both_sides(lag_record):
+    u, y, _ = lag_record
+    # a fixed lag is taken as given; a range whose top is below the truth ends at it
+    fixed = fit_static_hammerstein(u, y, static=_kp(), input_time_constant=1e-3,
+                                   sample_time=TS)
+    assert fixed.settings["input_time_constant"] == 1e-3
+    assert fixed.settings["time_constants"] == 1
+    low = fit_static_hammerstein(u, y, static=_kp(), input_time_constant=None,
+                                 time_constant_range=(0.0, 1e-3), sample_time=TS)
+    assert low.settings["input_time_constant"] == pytest.approx(1e-3, rel=0.02)
+    high = fit_static_hammerstein(u, y, static=_kp(), input_time_constant=None,
+                                  time_constant_range=(3e-3, 0.1), sample_time=TS)
+    assert high.settings["input_time_constant"] == pytest.approx(3e-3, rel=0.02)
+    with pytest.raises(ValidationError, match=r"input_time_constant of fit_static_hammerstein"):
+        fit_static_hammerstein(u, y, static=_kp(), input_time_constant=-1.0, sample_time=TS)
+    with pytest.raises(ValidationError, match=r"time_constant_range of fit_static_hammerstein"):
+        fit_static_hammerstein(u, y, static=_kp(), input_time_constant=None,
+                               time_constant_range=(1e-3, 1e-4), sample_time=TS)
+    with pytest.raises(ValidationError, match=r"static_rows of fit_static_hammerstein must "
+                                              r"select at least 2 samples .*slice\(0, 1, None\)"):
+        fit_static_hammerstein(u, y, static_rows=slice(0, 1), sample_time=TS)
+    with pytest.raises(TypeError, match=r"static_rows of fit_static_hammerstein must be a "
+                                        r"slice; got list"):
+        fit_static_hammerstein(u, y, static_rows=[0, 1, 2], sample_time=TS)
+
+
+def test_fit_on_the_msma_finds_its_lags_before_the_hysteresis():
+    """On the MSMA with its rate dependence (another class: a 1 ms coil lag, KP switching
+    fields moving by rate_weight |dB/dt|, 400 Hz mechanics), the fitted input lag is near the
+    coil's 1 ms plus rate_weight 0.25 ms (to first order both delay the field the hysteresis
+    sees), and the lag fits the record better than the same model without it."""
+    from hystcomp.experiments import multirate_excitation, record
+    from hystcomp.plants import MSMAActuator
+
+    plant = MSMAActuator(sample_time=1e-4, noise_rms=0.0, rate_weight=2.5e-4)
+    data = record(plant, multirate_excitation(plant.input_range, 1e-4,
+                                              frequencies=[2.0, 10.0, 40.0], periods=2))
+    slow = slice(0, 10000, 4)     # every 4th sample of the 2 Hz segment's 2 periods
+    lag = fit_static_hammerstein(data.u, data.y, static_size=10, static_rows=slow,
+                                 input_time_constant=None, sample_time=1e-4, check=False)
+    plain = fit_static_hammerstein(data.u, data.y, static_size=10, static_rows=slow,
+                                   sample_time=1e-4, check=False)
+    tau = lag.settings["input_time_constant"]
+    assert 1.0e-3 < tau < 1.5e-3      # measured: 1.27 ms
+    # measured: 0.0090 against 0.0139 mm
+    assert lag.settings["fit_rmse"] < 0.75 * plain.settings["fit_rmse"]
+
+
+def test_registry_entry_of_the_lagged_family():
+    fam = family("hammerstein-lag")
+    assert fam.load("model") is StaticHammersteinModel and "timed" in fam.tags
+    assert fam.options == {"input_time_constant": None} and fam.fit_takes("static")

@@ -17,7 +17,8 @@ def _forward_models() -> dict:
     """The families of the product test (modified, generalized, KP, Preisach), PI forms, PI
     with creep, the rate-dependent PI (monotone, and fast: kappa = 20, not monotone), the
     Hammerstein model (a second-order G with a zero at -2/3), the Hammerstein model over a
-    static family (the modified PI below, then a first-order G) and the PI with a quadratic
+    static family (the modified PI below, then a first-order G; the KP below behind a 2 ms
+    input lag, then the same G) and the PI with a quadratic
     output map (rising on the walk's polarisations, v* = -0.125 below them)."""
     families = _family_models()
     return {"pi": PIModel(1.0, [0.0, 0.2, 0.5], [0.4, -0.2, 0.3], 0.1),
@@ -30,6 +31,8 @@ def _forward_models() -> dict:
                                             [-1.0, 0.25], [0.15, 0.1], 1e-3, 0.1),
             "hammerstein-static": StaticHammersteinModel(families["mpi"], [-0.5], [0.5], 1e-3,
                                                          0.1),
+            "hammerstein-lag": StaticHammersteinModel(families["kp"], [-0.5], [0.5], 1e-3, 0.1,
+                                                      input_time_constant=2e-3),
             "pi-poly": PIPolyModel(1.0, [0.0, 0.2, 0.5], [0.4, -0.2, 0.3], [0.2, 0.8], 0.1),
             **families}
 
@@ -48,8 +51,8 @@ MODELS.update(NO_INVERSE)
 #: the generalized PI with different envelopes, whose batch inverse misses too, nor the
 #: Preisach staircase, nor the fast rate-dependent PI, whose inverse reaches each output by
 #: another input)
-EXACT = ("pi", "stop-pi", "pi-creep", "rate-pi", "hammerstein", "hammerstein-static", "pi-poly",
-         "mpi", "gpi", "kp")
+EXACT = ("pi", "stop-pi", "pi-creep", "rate-pi", "hammerstein", "hammerstein-static",
+         "hammerstein-lag", "pi-poly", "mpi", "gpi", "kp")
 
 
 def _inputs(key: str, n: int = 400, seed: int = 0) -> list[float]:

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -42,7 +43,7 @@ from threadpoolctl import threadpool_limits
 from .._kernels import models as _k
 from .._kernels.plants import simulate_kernel
 from .._validation import as_float, as_int, as_thresholds
-from ..errors import ValidationError
+from ..errors import RangeWarning, ValidationError
 from ..models import HammersteinModel, PIModel
 from ..models.hammerstein import _radius
 from ..plants import DEFAULT_SAMPLE_TIME
@@ -354,7 +355,8 @@ class _DynamicsError:
 def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", static=None,
                            na: int = 2, nb: int = 1, sample_time: float = DEFAULT_SAMPLE_TIME,
                            input_time_constant: float | None = 0.0,
-                           time_constant_range=None, start: int = 0, stop: int | None = None,
+                           time_constant_range=None, static_rows: slice | None = None,
+                           start: int = 0, stop: int | None = None,
                            max_radius: float = 0.9999, max_zero_radius: float = 0.99,
                            iterations: int = 100, tolerance: float = 1e-10, check: bool = True,
                            input_unit: str = "", output_unit: str = "") -> FitResult:
@@ -369,7 +371,10 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
     (:ref:`theory §17 <theory-17>`), with :math:`c` S's first output on the window (G
     starts at rest there). S is ``static`` as given (e.g. fitted on a slow part of the
     record, where the lags open no loops) or the family ``base`` fitted at ``static_size``
-    to the window of the lagged input :math:`L_\\tau[u]` (L = 1 for :math:`\\tau = 0`). The
+    to the lagged input :math:`L_\\tau[u]` and the output (L = 1 for :math:`\\tau = 0`) on
+    ``static_rows`` (by default the window; a slow segment, where only the lags before the
+    hysteresis shift the loop, is the better choice on a record with fast segments, whose
+    loops the dynamics after it open too). The
     start is the ARX fit of :math:`y - c` on :math:`w = S[L_\\tau[u]] - c`
     (unstable poles reflected), scaled to unit static gain; the refinement is
     :func:`scipy.optimize.least_squares` over :math:`a_1..a_{n_a}, b_1..b_{n_b-1}`
@@ -406,6 +411,9 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
     time_constant_range : (float, float), optional
         With ``input_time_constant=None``: the search interval ``0 <= low < high`` of
         :math:`\\tau` (s), by default ``(0, D/100)`` with ``D`` the window's duration.
+    static_rows : slice, optional
+        The samples of the record ``base`` is fitted to (e.g. ``slice(0, n, 4)``: every 4th
+        of the first n); by default the window. Ignored with ``static``.
     start, stop : int
         Fit window (the model runs from rest at sample 0).
     max_radius, max_zero_radius : float in (0, 1), default 0.9999, 0.99
@@ -464,6 +472,12 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
         if fam.role != "forward" or "timed" in fam.tags or fam.inverse == "none":
             raise ValidationError(f"base of {owner} must be a rate-independent forward family "
                                   f"with an inverse; got {base!r}")
+        if static_rows is not None and not isinstance(static_rows, slice):
+            raise TypeError(f"static_rows of {owner} must be a slice; got "
+                            f"{type(static_rows).__name__}")
+        if static_rows is not None and us[static_rows].size < 2:
+            raise ValidationError(f"static_rows of {owner} must select at least 2 samples of "
+                                  f"the {us.size}-sample record; got {static_rows!r}")
     else:
         fam = _static_family(static, owner)
     fits: dict[float, tuple[float, dict]] = {}
@@ -476,10 +490,18 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
             return fits[tau]
         lam = math.exp(-ts / tau) if tau > 0 else 0.0
         x = lfilter([1.0 - lam], [1.0, -lam], us) if lam > 0 else us
-        s = static if static is not None else fam.fit_model(
-            x, ys, start=k0, stop=k1, **{fam.size: size}, input_unit=input_unit,
-            output_unit=output_unit).model
-        v = s(x)
+        if static is not None:
+            s = static
+        else:   # on the window (its history before it) or on static_rows
+            fit_on = ((x, ys, {"start": k0, "stop": k1}) if static_rows is None
+                      else (x[static_rows], ys[static_rows], {}))
+            s = fam.fit_model(fit_on[0], fit_on[1], **fit_on[2], **{fam.size: size},
+                              input_unit=input_unit, output_unit=output_unit).model
+        with warnings.catch_warnings():
+            # S fitted on static_rows meets the rest of the record: at an edge of its range
+            # it holds the edge's value, and the output error scores that
+            warnings.simplefilter("ignore", RangeWarning)
+            v = s(x)
         c = float(v[kf])
         w, target = v - c, ys - c
         try:

@@ -264,11 +264,15 @@ def _score(model, data: Dataset) -> float:
 
 
 def _best(names: list[str], training: Dataset, validation: Dataset, sample_time: float,
-          static: Any = None) -> tuple[str, Any, list[dict[str, Any]]]:
+          static: tuple[str, Any, slice] | None = None
+          ) -> tuple[str, Any, list[dict[str, Any]]]:
     """Each family of ``names`` fitted at its quick size to ``training`` (a timed family at
-    ``sample_time``; one whose fit takes a ``static`` model, over ``static``) and scored by
-    :func:`_score` on ``validation``; the best (name, model) and the table, best first (a
-    refused fit ranks last with its reason)."""
+    ``sample_time``) and scored by :func:`_score` on ``validation``; the best (name, model)
+    and the table, best first (a refused fit ranks last with its reason). ``static``:
+    ``(family, model, rows)`` of the best static model and the samples it was fitted to; a
+    fit that takes a ``static`` model runs over that model, or, when the family searches
+    an input lag, refits that family at its quick size on those rows of each lagged
+    input."""
     table, models = [], {}
     for name in names:
         fam = family(name)
@@ -277,7 +281,11 @@ def _best(names: list[str], training: Dataset, validation: Dataset, sample_time:
         if "timed" in fam.tags:
             options["sample_time"] = sample_time
         if static is not None and fam.fit_takes("static"):
-            options["static"] = static
+            if fam.options.get("input_time_constant", 0.0) is None:
+                options.update(base=static[0], static_size=family(static[0]).quick_size,
+                               static_rows=static[2])
+            else:
+                options["static"] = static[1]
         try:
             models[name] = fam.fit_model(training.u, training.y, **options).model
         except FitRejectedError as exc:
@@ -333,7 +341,8 @@ def _run(cfg: dict[str, Any], noise_seed: int) -> RatesSection:
                           s["identification_periods"], ts)
     ic = cfg["identification"]
     step = s["static_decimation"]
-    slow_fit = Dataset(slow.t[::step], slow.u[::step], slow.y[::step],
+    static_rows = slice(0, slow.u.size, step)
+    slow_fit = Dataset(slow.t[static_rows], slow.u[static_rows], slow.y[static_rows],
                        input_unit=slow.input_unit, output_unit=slow.output_unit)
     paper = identify_inverse(slow_fit, n_operators=s["n_operators"], method=ic["method"],
                              solver=ic["solver"], monotone=ic["monotone"],
@@ -342,7 +351,7 @@ def _run(cfg: dict[str, Any], noise_seed: int) -> RatesSection:
     groups = _groups(s)
     static, static_model, static_table = _best(groups["static"], slow_fit, validation, ts)
     rate, rate_model, rate_table = _best(groups["rate"], training, validation, ts,
-                                         static_model)
+                                         (static, static_model, static_rows))
     chosen = {"paper": "inverse-pi", "static": static, "rate_aware": rate}
 
     def feedforward(method: str, reference: np.ndarray) -> Replay:
