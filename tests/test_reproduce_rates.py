@@ -83,6 +83,30 @@ def test_the_section_runs_on_the_rate_dependent_plant_and_its_own_records(study,
     assert section.record_samples["slow_segment"] == int(round(3 / 2.0 / 1e-4))
 
 
+def test_hybrid_gains_follow_the_rule_and_every_hybrid_runs_them(study, section):
+    """``[rates] proportional`` (the default): every method's hybrid runs the [pid]
+    hand-tuned Kp alone; false: all three hand-tuned gains. The hybrid's command is the
+    feedforward's plus Kp times the error, sample for sample (no integral state)."""
+    cfg = study.config
+    kp, ki, kd = cfg["pid"]["hand_tuned"]
+    assert cfg["rates"]["proportional"] is True and ki > 0
+    assert rates.hybrid_gains(cfg) == [kp, 0.0, 0.0]
+    off = {**cfg, "rates": {**cfg["rates"], "proportional": False}}
+    assert rates.hybrid_gains(off) == [kp, ki, kd]
+    from hystcomp.problems.msma import make_plant
+
+    lo, hi = make_plant(cfg, 0).input_range
+    for (method, loop, f), hybrid in section.simulations.items():
+        if loop != "hybrid":
+            continue
+        # the open loop's command is the feedforward's on the same reference; the hybrid
+        # adds Kp (r(k) - y(k-1)), y(-1) = r(0), and saturates: no integral anywhere
+        ff = section.simulations[(method, "open_loop", f)].u
+        measured = np.r_[hybrid.reference[0], hybrid.y[:-1]]
+        np.testing.assert_allclose(hybrid.u, np.clip(ff + kp * (hybrid.reference - measured),
+                                                     lo, hi), rtol=0, atol=1e-12)
+
+
 def test_report_and_summary_print_the_table_and_the_check(study, section):
     from hystcomp.reproduce.outputs import report_markdown
 
@@ -135,7 +159,8 @@ def test_check_note_follows_the_figures():
      r"out of pi, mpi, gpi, kp, pi-poly; got 'kp rate-pi'"),
     ("[rates]\nrate_candidates = 'kp'\n",
      r"rates.rate_candidates must be a space-separated list of distinct families out of "
-     r"pi-creep, rate-pi, rate-pi-lp, hammerstein, hammerstein-static; got 'kp'"),
+     r"pi-creep, rate-pi, rate-pi-lp, hammerstein, hammerstein-static, hammerstein-lag; "
+     r"got 'kp'"),
     ("[rates.quick]\nrate_candidates = 'rate-pi rate-pi'\n",
      r"rates.quick.rate_candidates must be"),
     ("[rates]\nfrequencies = [1.0, 2501.0]\n", r"rates.frequencies must be a non-empty list "
@@ -150,6 +175,7 @@ def test_check_note_follows_the_figures():
     ("[rates]\nperiods = 1\n", r"rates.periods must be an integer >= 2"),
     ("[rates]\ncheck_factor = 0.5\n", r"rates.check_factor must be a number >= 1"),
     ("[rates.quick]\nrate_weight = 1e-4\n", r"unknown config key rates.quick.rate_weight"),
+    ("[rates]\nproportional = 1\n", r"config key rates.proportional must be true or false; got 1"),
 ])
 def test_bad_rates_config_is_refused_naming_the_key(tmp_path, text, message):
     path = tmp_path / "c.toml"
@@ -164,8 +190,10 @@ def test_bad_rates_config_is_refused_naming_the_key(tmp_path, text, message):
 def test_a_rate_candidate_that_takes_a_static_model_is_fitted_over_the_given_one():
     """``hammerstein-static`` among the rate candidates keeps the static model it is given
     (the section passes its best static one) and fits only its dynamics; ``hammerstein-lag``
-    refits that model's family at its quick size on the given rows of each lagged input (no
-    lag here: the plant has none); the others ignore it."""
+    refits that model's family at its quick size on the given rows of each lagged input; the
+    others ignore it."""
+    from scipy.signal import lfilter
+
     from hystcomp.datasets import Dataset
     from hystcomp.models import HammersteinModel, PIModel
 
@@ -181,9 +209,13 @@ def test_a_rate_candidate_that_takes_a_static_model_is_fitted_over_the_given_one
     assert name == "hammerstein-static" and table[0]["validation_nrmse_percent"] < 1e-6
     over = rates._best(["hammerstein-static"], data, data, ts, given)[1]
     lag = rates._best(["hammerstein-lag"], data, data, ts, given)[1]
-    refit = family("pi").fit_model(u[:2000:2], plant(u)[:2000:2],
+    # S: the given model's family at its quick size, refitted to the given rows of the input
+    # behind the lag found (0.53 ms: the 1 Hz rows show some of G's loop)
+    lam = np.exp(-ts / lag.input_time_constant)
+    lagged = lfilter([1 - lam], [1, -lam], u)
+    refit = family("pi").fit_model(lagged[:2000:2], plant(u)[:2000:2],
                                    n_operators=family("pi").quick_size).model
-    assert lag.input_time_constant == 0.0 and lag.static == refit
+    assert 0 < lag.input_time_constant < 1e-3 and lag.static == refit
     assert over.static is static and over.sample_time == ts
     # the plant's lag exactly (its second pole at 0: the plant has one)
     np.testing.assert_allclose(np.sort(np.abs(over.poles)), [0.0, 0.9], atol=1e-6)

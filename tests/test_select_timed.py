@@ -22,7 +22,7 @@ from .test_rate_pi_lp import SIGMA, TS, _filtered_plant, _sines
 
 def test_timed_families_are_the_registry_tagged_ones():
     assert timed_families() == ["pi-creep", "rate-pi", "rate-pi-lp", "hammerstein",
-                                "hammerstein-static"]
+                                "hammerstein-static", "hammerstein-lag"]
 
 
 def test_rate_segments_by_hand():

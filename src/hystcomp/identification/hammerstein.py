@@ -492,11 +492,13 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
         x = lfilter([1.0 - lam], [1.0, -lam], us) if lam > 0 else us
         if static is not None:
             s = static
-        else:   # on the window (its history before it) or on static_rows
+        else:   # on the window (its history before it) or on static_rows; in a search
+            # unchecked (the result is checked as a whole, and S's check runs its inverse)
             fit_on = ((x, ys, {"start": k0, "stop": k1}) if static_rows is None
                       else (x[static_rows], ys[static_rows], {}))
             s = fam.fit_model(fit_on[0], fit_on[1], **fit_on[2], **{fam.size: size},
-                              input_unit=input_unit, output_unit=output_unit).model
+                              input_unit=input_unit, output_unit=output_unit,
+                              **({"check": False} if len(taus) > 1 else {})).model
         with warnings.catch_warnings():
             # S fitted on static_rows meets the rest of the record: at an edge of its range
             # it holds the edge's value, and the output error scores that
