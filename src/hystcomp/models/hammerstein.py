@@ -409,8 +409,8 @@ class StaticHammersteinModel(_StaticHammerstein):
     Notes
     -----
     State ``[S's state, g(k-1) .. g(k-na), w(k-1) .. w(k-nb+1)]``, then ``x(k-1)`` with an
-    input lag; S's rest state, then zeros at rest (the lag at rest at u = 0). Kernel: :func:`hystcomp._kernels.models.static_hammerstein` over S's
-    kernel (one kernel for :meth:`step` and batch runs). :meth:`inverse` is the exact
+    input lag; S's rest state, then zeros at rest (the lag at rest at u = 0). Kernel:
+    :func:`hystcomp._kernels.models.static_hammerstein` over S's kernel (one kernel for :meth:`step` and batch runs). :meth:`inverse` is the exact
     compensator.
 
     Examples
@@ -459,8 +459,9 @@ class StaticHammersteinInverse(_StaticHammerstein):
 
     with :math:`g_d = y_d - c` (no lead without a lag, :math:`\\lambda = 0`). The lead is
     exact (L has relative degree 0) and stable; it amplifies what changes in one sample by
-    :math:`1/(1 - \\lambda)`, so the command is as smooth as the reference. As for :class:`HammersteinInverse`, no preview is needed and
-    a minimum-phase G keeps the recursion stable; S's inverse is ``static.inverse()`` (exact,
+    :math:`1/(1 - \\lambda)`, so the command is as smooth as the reference. As for
+    :class:`HammersteinInverse`, no preview is needed and a minimum-phase G keeps the
+    recursion stable; S's inverse is ``static.inverse()`` (exact,
     or by bisection for ``kp``), started from ``static.inverse_state()``. The parameters are
     those of the forward model (units swapped).
 

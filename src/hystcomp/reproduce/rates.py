@@ -23,10 +23,10 @@ Each family at its registry's quick size (:mod:`hystcomp.model_registry`); the b
 is the lowest free-run NRMSE of the output on the validation record. Each model is
 compensated by its exact inverse (:class:`~hystcomp.control.InverseFeedforward`), open loop and
 hybrid u = sat(H⁻¹[r] + PID(e)) (:func:`~hystcomp.problems.msma.make_hybrid`, one rule for
-all, :func:`hybrid_gains`: the ``[pid]`` hand-tuned Kp alone with ``proportional``, the
-default, as no gain is tuned on this plant: an exact inverse of the lags leaves the
-integral nothing to remove over a tracked period but adds its phase lag), on the one-sided reference ``offset - amplitude cos(2 pi f t)`` of
-``[reference]`` at each of ``frequencies``, ``periods`` periods, scored over the last one. The
+all, :func:`hybrid_gains`: with ``proportional``, the default, the ``[pid]`` hand-tuned Kp
+alone; no gain is tuned on this plant, and the hand-tuned integral, set for the main table's
+rate-independent plant and slow reference, lags the error at the tracked rates), on the
+one-sided reference ``offset - amplitude cos(2 pi f t)`` of ``[reference]`` at each of ``frequencies``, ``periods`` periods, scored over the last one. The
 figure of merit is the error rate, 100 max|e| / reference range (%), of the measured output.
 With ``workers=2`` the section runs in the sections worker after ``compensators``
 (:mod:`hystcomp.reproduce._worker`).
