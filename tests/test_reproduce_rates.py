@@ -83,28 +83,66 @@ def test_the_section_runs_on_the_rate_dependent_plant_and_its_own_records(study,
     assert section.record_samples["slow_segment"] == int(round(3 / 2.0 / 1e-4))
 
 
-def test_hybrid_gains_follow_the_rule_and_every_hybrid_runs_them(study, section):
-    """``[rates] proportional`` (the default): every method's hybrid runs the [pid]
-    hand-tuned Kp alone; false: all three hand-tuned gains. The hybrid's command is the
-    feedforward's plus Kp times the error, sample for sample (no integral state)."""
-    cfg = study.config
-    kp, ki, kd = cfg["pid"]["hand_tuned"]
-    assert cfg["rates"]["proportional"] is True and ki > 0
-    assert rates.hybrid_gains(cfg) == [kp, 0.0, 0.0]
-    off = {**cfg, "rates": {**cfg["rates"], "proportional": False}}
-    assert rates.hybrid_gains(off) == [kp, ki, kd]
+def test_hybrid_gains_follow_the_rule_and_every_hybrid_runs_its_own(study, section):
+    """``[rates] hybrid_gains``: ``hand_tuned`` the [pid] gains, ``proportional`` their Kp
+    alone, ``designed`` (the default) the grid of scaled hand-tuned gains, smallest first;
+    each method's hybrid runs the gains results.json states for it: with Ki = 0 its command
+    is the feedforward's plus Kp times the error, sample for sample."""
     from hystcomp.problems.msma import make_plant
 
+    cfg = study.config
+    kp, ki, kd = cfg["pid"]["hand_tuned"]
+    assert cfg["rates"]["hybrid_gains"] == "designed" and ki > 0
+    rule = {r: {**cfg, "rates": {**cfg["rates"], "hybrid_gains": r}}
+            for r in rates.GAIN_RULES}
+    assert rates.hybrid_gains(rule["hand_tuned"]) == [[kp, ki, kd]]
+    assert rates.hybrid_gains(rule["proportional"]) == [[kp, 0.0, 0.0]]
+    grid = rates.hybrid_gains(rule["designed"])
+    assert len(grid) == 8 and grid[0] == [0.0, 0.0, kd] and grid[3] == [3 * kp, 0.0, kd]
+    assert grid[-1] == [3 * kp, ki, kd]
+    gains = json.loads(json.dumps(results_dict(study)))["rates"]["hybrid_gains"]
+    assert set(gains) == set(rates.METHODS) and all(g in grid for g in gains.values())
     lo, hi = make_plant(cfg, 0).input_range
+    checked = 0
     for (method, loop, f), hybrid in section.simulations.items():
-        if loop != "hybrid":
+        if loop != "hybrid" or gains[method][1] != 0.0:
             continue
         # the open loop's command is the feedforward's on the same reference; the hybrid
-        # adds Kp (r(k) - y(k-1)), y(-1) = r(0), and saturates: no integral anywhere
+        # adds Kp (r(k) - y(k-1)), y(-1) = r(0), and saturates
         ff = section.simulations[(method, "open_loop", f)].u
         measured = np.r_[hybrid.reference[0], hybrid.y[:-1]]
-        np.testing.assert_allclose(hybrid.u, np.clip(ff + kp * (hybrid.reference - measured),
-                                                     lo, hi), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(hybrid.u, np.clip(ff + gains[method][0] * (
+            hybrid.reference - measured), lo, hi), rtol=0, atol=1e-12)
+        checked += 1
+    assert checked >= 4
+
+
+def test_designed_gains_by_construction(study):
+    """On a stand-in whose feedforward is exact and noise-free every candidate tracks
+    alike and the first (no feedback) is kept; with a feedforward of half the plant's gain
+    the largest proportional gain removes most of the error, and it is chosen."""
+    from hystcomp.control import InverseFeedforward
+    from hystcomp.control.replay import Replay
+    from hystcomp.models import PIModel
+    from hystcomp.plants import PIPlant
+    from hystcomp.signals import Signal
+
+    cfg = study.config
+    ts = cfg["plant"]["sample_time"]
+    t = np.arange(2000) * ts
+    ref = Signal(t, 0.5 - 0.4 * np.cos(2 * np.pi * 5.0 * t))
+    plant_model = PIModel(1.0, [0.05, 0.1], [0.5, 0.3])
+
+    def stand_in():
+        return PIPlant(plant_model, (-10.0, 10.0), sample_time=ts)
+
+    grid = [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.3, 0.0, 0.0]]   # loop gains below 1
+    exact = [(Replay(InverseFeedforward.from_model(plant_model), ref.values), ref, 1000)]
+    assert rates.design_gains(cfg, stand_in, exact, grid, (-10.0, 10.0)) == grid[0]
+    half = PIModel(2.0, [0.05, 0.1], [1.0, 0.6])       # twice the slopes: half the command
+    off = [(Replay(InverseFeedforward.from_model(half), ref.values), ref, 1000)]
+    assert rates.design_gains(cfg, stand_in, off, grid, (-10.0, 10.0)) == grid[2]
+    assert rates.design_gains(cfg, stand_in, off, grid[:1], (-10.0, 10.0)) == grid[0]
 
 
 def test_report_and_summary_print_the_table_and_the_check(study, section):
@@ -175,7 +213,8 @@ def test_check_note_follows_the_figures():
     ("[rates]\nperiods = 1\n", r"rates.periods must be an integer >= 2"),
     ("[rates]\ncheck_factor = 0.5\n", r"rates.check_factor must be a number >= 1"),
     ("[rates.quick]\nrate_weight = 1e-4\n", r"unknown config key rates.quick.rate_weight"),
-    ("[rates]\nproportional = 1\n", r"config key rates.proportional must be true or false; got 1"),
+    ("[rates]\nhybrid_gains = 'tuned'\n", r"config key rates.hybrid_gains must be one of "
+     r"designed, proportional, hand_tuned; got 'tuned'"),
 ])
 def test_bad_rates_config_is_refused_naming_the_key(tmp_path, text, message):
     path = tmp_path / "c.toml"

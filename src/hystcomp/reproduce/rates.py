@@ -22,11 +22,16 @@ validation record (at ``validation_frequencies``), none at a tracked rate. Compa
 Each family at its registry's quick size (:mod:`hystcomp.model_registry`); the best of a group
 is the lowest free-run NRMSE of the output on the validation record. Each model is
 compensated by its exact inverse (:class:`~hystcomp.control.InverseFeedforward`), open loop and
-hybrid u = sat(H⁻¹[r] + PID(e)) (:func:`~hystcomp.problems.msma.make_hybrid`, one rule for
-all, :func:`hybrid_gains`: with ``proportional``, the default, the ``[pid]`` hand-tuned Kp
-alone; no gain is tuned on this plant, and the hand-tuned integral, set for the main table's
-rate-independent plant and slow reference, lags the error at the tracked rates), on the
-one-sided reference ``offset - amplitude cos(2 pi f t)`` of ``[reference]`` at each of ``frequencies``, ``periods`` periods, scored over the last one. The
+hybrid u = sat(H⁻¹[r] + PID(e)) (:func:`~hystcomp.problems.msma.make_hybrid`) with gains
+set by ``hybrid_gains``: ``designed`` (the default) chooses each method's gains without the
+plant, on the best identified model (the lowest validation NRMSE of both groups) standing in
+for it (a :class:`~hystcomp.plants.PIPlant` over its kernel, the ``[plant]`` sensor noise
+of another seed): of the ``[pid]`` hand-tuned gains scaled by :data:`KP_FACTORS` and
+:data:`KI_FACTORS`, the lowest worst error rate over the tracked references
+(:func:`design_gains`; on its own model a method whose inverse is exact sees only the
+noise its feedback adds, and keeps the smallest gains); ``proportional`` runs the
+hand-tuned Kp alone, ``hand_tuned`` all three. Each runs on the one-sided reference
+``offset - amplitude cos(2 pi f t)`` of ``[reference]`` at each of ``frequencies``, ``periods`` periods, scored over the last one. The
 figure of merit is the error rate, 100 max|e| / reference range (%), of the measured output.
 With ``workers=2`` the section runs in the sections worker after ``compensators``
 (:mod:`hystcomp.reproduce._worker`).
@@ -51,6 +56,7 @@ from ..loop import SimulationResult, simulate
 from ..metrics import fit_metrics
 from ..model_registry import families as registered_families
 from ..model_registry import family
+from ..plants import PIPlant
 from ..problems.msma import make_hybrid, make_plant
 from ..signals import Signal, one_sided_sinusoid
 from .config import Rule
@@ -61,6 +67,12 @@ NAME = "rates"
 #: The compared compensators (keys of the results) and their labels.
 METHODS = {"paper": "paper method", "static": "best static", "rate_aware": "best rate-aware"}
 LOOPS = {"open_loop": "open loop", "hybrid": "hybrid"}
+#: The rules of ``[rates] hybrid_gains`` (:func:`hybrid_gains`).
+GAIN_RULES = ("designed", "proportional", "hand_tuned")
+#: The gains the ``designed`` rule tries: the [pid] hand-tuned Kp times each of these, with
+#: the hand-tuned Ki times each of :data:`KI_FACTORS` (Kd as hand-tuned).
+KP_FACTORS = (0.0, 1 / 3, 1.0, 3.0)
+KI_FACTORS = (0.0, 1.0)
 _FREQUENCY = Rule(list, low=0, low_open=True)
 _KEYS = {
     "frequencies": _FREQUENCY,
@@ -78,7 +90,7 @@ _KEYS = {
 RULES: dict[str, Rule] = {
     f"{NAME}.rate_weight": Rule(float, low=0, high=1.0),
     **{f"{NAME}.{k}": r for k, r in _KEYS.items()},
-    f"{NAME}.proportional": Rule(bool),
+    f"{NAME}.hybrid_gains": Rule(str),
     f"{NAME}.check_frequencies": _FREQUENCY,
     f"{NAME}.check_factor": Rule(float, low=1.0),
     **{f"{NAME}.quick.{k}": _KEYS[k] for k in ("periods", "n_operators", "static_candidates",
@@ -123,6 +135,9 @@ def check(cfg: dict[str, Any]) -> None:
             raise ConfigError(f"config key {NAME}.{key} must be a non-empty list of rates of "
                               f"at least {1 / limit:g} samples a period at plant.sample_time "
                               f"= {ts!r} s (<= {limit / ts:g} Hz); got {fs!r}")
+    if rc["hybrid_gains"] not in GAIN_RULES:
+        raise ConfigError(f"config key {NAME}.hybrid_gains must be one of "
+                          f"{', '.join(GAIN_RULES)}; got {rc['hybrid_gains']!r}")
     if not set(rc["check_frequencies"]) <= set(rc["frequencies"][1:]):
         raise ConfigError(f"config key {NAME}.check_frequencies must be rates of "
                           f"{NAME}.frequencies after the first ({rc['frequencies'][1:]!r}), "
@@ -140,6 +155,7 @@ class RatesSection:
     chosen: dict[str, str]
     simulations: dict[tuple[str, str, float], SimulationResult]
     seconds: float
+    gains: dict[str, list[float]] | None = None
 
     @property
     def frequencies(self) -> list[float]:
@@ -175,6 +191,7 @@ class RatesSection:
         return {"settings": s, "error_rate_unit": "% of the reference range (100 max|e| / "
                 "range), measured output", "record_samples": self.record_samples,
                 "models": dict(self.chosen), "selection": self.selection,
+                "hybrid_gains": self.gains,
                 "error_rate_percent": rates, "hybrid_over_first_rate": ratios,
                 "check": {"frequencies": s["check_frequencies"], "factor": s["check_factor"],
                           "holds": {m: self.holds(m) for m in METHODS}}}
@@ -187,7 +204,7 @@ class RatesSection:
                  f"MSMA with `rate_weight` {s['rate_weight']:g} s (switching fields move by "
                  "rate_weight |dB/dt|); error rate (100 max|e| / reference range, %, measured "
                  f"output) over the last of {s['periods']} periods at each rate; hybrid gains "
-                 f"{_gains_words(s)}.", "",
+                 f"{self.gains_words()}.", "",
                  f"| method | loop | {heads} |", "|---|---|" + "---|" * len(self.frequencies)]
         for m, label in METHODS.items():
             name = self.chosen[m]
@@ -211,6 +228,24 @@ class RatesSection:
                   f"- **Check.** {check_note(self)}", ""]
         return lines
 
+    def gains_words(self) -> str:
+        """The hybrid gains and the rule that set them, for the report."""
+        rule = self.settings["hybrid_gains"]
+        if rule != "designed":
+            return {"proportional": "[pid] hand_tuned Kp alone (Ki = Kd = 0)",
+                    "hand_tuned": "[pid] hand_tuned"}[rule]
+        each = "; ".join(f"{METHODS[m]} [{', '.join(f'{g:.4g}' for g in self.gains[m])}]"
+                         for m in METHODS)
+        return (f"designed on the best identified model ({self.design_model}) standing in "
+                f"for the plant, [Kp, Ki, Kd]: {each}")
+
+    @property
+    def design_model(self) -> str:
+        """The family of the model the ``designed`` gains were chosen on."""
+        best = min(("static", "rate_aware"),
+                   key=lambda g: self.selection[g][0]["validation_nrmse_percent"])
+        return self.chosen[best]
+
     def summary(self) -> list[str]:
         """The section's lines of the command's output: each method's error rates (%) at
         every rate, open loop and hybrid, then the check."""
@@ -223,10 +258,6 @@ class RatesSection:
                              f"{cells}  (error rate, % of the reference range)")
         lines.append(f"rates check: {check_note(self)}")
         return lines
-
-
-def _gains_words(s: dict[str, Any]) -> str:
-    return "[pid] hand_tuned Kp alone (Ki = Kd = 0)" if s["proportional"] else "[pid] hand_tuned"
 
 
 def check_note(section: RatesSection) -> str:
@@ -251,11 +282,33 @@ def check_note(section: RatesSection) -> str:
             + ", ".join(lowest) + ".")
 
 
-def hybrid_gains(cfg: dict[str, Any]) -> list[float]:
-    """``[Kp, Ki, Kd]`` of every method's hybrid: ``[pid]`` ``hand_tuned``, or with
-    ``[rates] proportional`` its Kp alone (Ki = Kd = 0)."""
+def hybrid_gains(cfg: dict[str, Any]) -> list[list[float]]:
+    """The ``[Kp, Ki, Kd]`` a hybrid may run under ``[rates] hybrid_gains``: ``hand_tuned``
+    the ``[pid]`` hand-tuned gains; ``proportional`` their Kp alone; ``designed`` the grid of
+    :data:`KP_FACTORS` x :data:`KI_FACTORS` times them, the smallest gains first (the
+    first of equal costs is kept)."""
     kp, ki, kd = cfg["pid"]["hand_tuned"]
-    return [kp, 0.0, 0.0] if cfg[NAME]["proportional"] else [kp, ki, kd]
+    rule = cfg[NAME]["hybrid_gains"]
+    if rule == "hand_tuned":
+        return [[kp, ki, kd]]
+    if rule == "proportional":
+        return [[kp, 0.0, 0.0]]
+    return [[a * kp, b * ki, kd] for b in KI_FACTORS for a in KP_FACTORS]
+
+
+def design_gains(cfg: dict[str, Any], stand_in, runs, candidates: list[list[float]],
+                 u_range: tuple[float, float]) -> list[float]:
+    """The candidate gains whose hybrid has the lowest worst error rate over ``runs`` on
+    ``stand_in()`` (a fresh plant each run), the first of equal costs kept.
+
+    ``runs`` are ``(feedforward, reference, start)`` of one method at each tracked rate.
+    """
+    if len(candidates) == 1:
+        return candidates[0]
+    costs = [max(simulate(stand_in(), make_hybrid(cfg, ff, g, u_range), ref,
+                          start=start).metrics["error_rate_percent"]
+                 for ff, ref, start in runs) for g in candidates]
+    return candidates[int(np.argmin(costs))]
 
 
 def _score(model, data: Dataset) -> float:
@@ -365,22 +418,36 @@ def _run(cfg: dict[str, Any], noise_seed: int) -> RatesSection:
         return Replay(ff, reference)
 
     rc = cfg["reference"]
-    gains = hybrid_gains(cfg)
-    sims: dict[tuple[str, str, float], SimulationResult] = {}
+    runs: dict[str, list[tuple[Replay, Signal, int]]] = {m: [] for m in METHODS}
     for f in s["frequencies"]:
         n = int(round(s["periods"] / f / ts))
         ref = one_sided_sinusoid(rc["amplitude"], f, ts, n * ts, offset=rc["offset"])
         ref = Signal(ref.t[:n], ref.values[:n])
         start = n - int(round(1.0 / f / ts))
         for m in METHODS:
-            ff = feedforward(m, ref.values)
+            runs[m].append((feedforward(m, ref.values), ref, start))
+    selection = {"static": static_table, "rate_aware": rate_table}
+    design = (static_model if static_table[0]["validation_nrmse_percent"]
+              < rate_table[0]["validation_nrmse_percent"] else rate_model)
+
+    def stand_in():
+        """The best identified model as the plant, with the [plant] sensor noise of another
+        seed than the evaluation's."""
+        return PIPlant(design, u_range, noise_rms=cfg["plant"]["noise_rms"],
+                       seed=noise_seed + 1, sample_time=ts)
+
+    candidates = hybrid_gains(cfg)
+    gains = {m: [float(g) for g in design_gains(cfg, stand_in, runs[m], candidates, u_range)]
+             for m in METHODS}
+    sims: dict[tuple[str, str, float], SimulationResult] = {}
+    for m in METHODS:
+        for f, (ff, ref, start) in zip(s["frequencies"], runs[m]):
             for lp in LOOPS:
-                ctl = make_hybrid(cfg, ff, gains, u_range) if lp == "hybrid" else ff
+                ctl = make_hybrid(cfg, ff, gains[m], u_range) if lp == "hybrid" else ff
                 sims[(m, lp, f)] = simulate(plant(), ctl, ref, start=start)
     return RatesSection(s, {"training": int(training.u.size), "slow_segment": int(slow.u.size),
                             "validation": int(validation.u.size)},
-                        {"static": static_table, "rate_aware": rate_table}, chosen, sims,
-                        time.perf_counter() - t0)
+                        selection, chosen, sims, time.perf_counter() - t0, gains)
 
 
 def figure(section: RatesSection):
