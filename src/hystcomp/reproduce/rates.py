@@ -28,10 +28,11 @@ plant, on the best identified model (the lowest validation NRMSE of both groups)
 for it (a :class:`~hystcomp.plants.PIPlant` over its kernel, the ``[plant]`` sensor noise
 of another seed): of the ``[pid]`` hand-tuned gains scaled by :data:`KP_FACTORS` and
 :data:`KI_FACTORS`, the lowest worst error rate over the tracked references
-(:func:`design_gains`; on its own model a method whose inverse is exact sees only the
-noise its feedback adds, and keeps the smallest gains); ``proportional`` runs the
-hand-tuned Kp alone, ``hand_tuned`` all three. Each runs on the one-sided reference
-``offset - amplitude cos(2 pi f t)`` of ``[reference]`` at each of ``frequencies``, ``periods`` periods, scored over the last one. The
+(:func:`design_gains`; the method whose model stands in sees only what its exact inverse
+cannot do there, a command beyond the input range, and the noise its feedback adds);
+``proportional`` runs the hand-tuned Kp alone, ``hand_tuned`` all three. Each runs on the
+one-sided reference ``offset - amplitude cos(2 pi f t)`` of ``[reference]`` at each of
+``frequencies``, ``periods`` periods, scored over the last one. The
 figure of merit is the error rate, 100 max|e| / reference range (%), of the measured output.
 With ``workers=2`` the section runs in the sections worker after ``compensators``
 (:mod:`hystcomp.reproduce._worker`).
@@ -285,8 +286,8 @@ def check_note(section: RatesSection) -> str:
 def hybrid_gains(cfg: dict[str, Any]) -> list[list[float]]:
     """The ``[Kp, Ki, Kd]`` a hybrid may run under ``[rates] hybrid_gains``: ``hand_tuned``
     the ``[pid]`` hand-tuned gains; ``proportional`` their Kp alone; ``designed`` the grid of
-    :data:`KP_FACTORS` x :data:`KI_FACTORS` times them, the smallest gains first (the
-    first of equal costs is kept)."""
+    :data:`KP_FACTORS` x :data:`KI_FACTORS` times them, those without the integral first,
+    each by growing Kp (:func:`design_gains` keeps the first of equal costs)."""
     kp, ki, kd = cfg["pid"]["hand_tuned"]
     rule = cfg[NAME]["hybrid_gains"]
     if rule == "hand_tuned":
