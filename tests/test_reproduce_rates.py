@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from hystcomp.errors import ConfigError
+from hystcomp.model_registry import family
 from hystcomp.reproduce import load_config, rates, results_dict
 
 FREQUENCIES = (1.0, 5.0, 20.0, 50.0)
@@ -82,6 +83,68 @@ def test_the_section_runs_on_the_rate_dependent_plant_and_its_own_records(study,
     assert section.record_samples["slow_segment"] == int(round(3 / 2.0 / 1e-4))
 
 
+def test_hybrid_gains_follow_the_rule_and_every_hybrid_runs_its_own(study, section):
+    """``[rates] hybrid_gains``: ``hand_tuned`` the [pid] gains, ``proportional`` their Kp
+    alone, ``designed`` (the default) the grid of scaled hand-tuned gains, smallest first;
+    each method's hybrid runs the gains results.json states for it: with Ki = 0 its command
+    is the feedforward's plus Kp times the error, sample for sample."""
+    from hystcomp.problems.msma import make_plant
+
+    cfg = study.config
+    kp, ki, kd = cfg["pid"]["hand_tuned"]
+    assert cfg["rates"]["hybrid_gains"] == "designed" and ki > 0
+    rule = {r: {**cfg, "rates": {**cfg["rates"], "hybrid_gains": r}}
+            for r in rates.GAIN_RULES}
+    assert rates.hybrid_gains(rule["hand_tuned"]) == [[kp, ki, kd]]
+    assert rates.hybrid_gains(rule["proportional"]) == [[kp, 0.0, 0.0]]
+    grid = rates.hybrid_gains(rule["designed"])
+    assert len(grid) == 8 and grid[0] == [0.0, 0.0, kd] and grid[3] == [3 * kp, 0.0, kd]
+    assert grid[-1] == [3 * kp, ki, kd]
+    gains = json.loads(json.dumps(results_dict(study)))["rates"]["hybrid_gains"]
+    assert set(gains) == set(rates.METHODS) and all(g in grid for g in gains.values())
+    lo, hi = make_plant(cfg, 0).input_range
+    checked = 0
+    for (method, loop, f), hybrid in section.simulations.items():
+        if loop != "hybrid" or gains[method][1] != 0.0:
+            continue
+        # the open loop's command is the feedforward's on the same reference; the hybrid
+        # adds Kp (r(k) - y(k-1)), y(-1) = r(0), and saturates
+        ff = section.simulations[(method, "open_loop", f)].u
+        measured = np.r_[hybrid.reference[0], hybrid.y[:-1]]
+        np.testing.assert_allclose(hybrid.u, np.clip(ff + gains[method][0] * (
+            hybrid.reference - measured), lo, hi), rtol=0, atol=1e-12)
+        checked += 1
+    assert checked >= 4
+
+
+def test_designed_gains_by_construction(study):
+    """On a stand-in whose feedforward is exact and noise-free every candidate tracks
+    alike and the first (no feedback) is kept; with a feedforward of half the plant's gain
+    the largest proportional gain removes most of the error, and it is chosen."""
+    from hystcomp.control import InverseFeedforward
+    from hystcomp.control.replay import Replay
+    from hystcomp.models import PIModel
+    from hystcomp.plants import PIPlant
+    from hystcomp.signals import Signal
+
+    cfg = study.config
+    ts = cfg["plant"]["sample_time"]
+    t = np.arange(2000) * ts
+    ref = Signal(t, 0.5 - 0.4 * np.cos(2 * np.pi * 5.0 * t))
+    plant_model = PIModel(1.0, [0.05, 0.1], [0.5, 0.3])
+
+    def stand_in():
+        return PIPlant(plant_model, (-10.0, 10.0), sample_time=ts)
+
+    grid = [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.3, 0.0, 0.0]]   # loop gains below 1
+    exact = [(Replay(InverseFeedforward.from_model(plant_model), ref.values), ref, 1000)]
+    assert rates.design_gains(cfg, stand_in, exact, grid, (-10.0, 10.0)) == grid[0]
+    half = PIModel(2.0, [0.05, 0.1], [1.0, 0.6])       # twice the slopes: half the command
+    off = [(Replay(InverseFeedforward.from_model(half), ref.values), ref, 1000)]
+    assert rates.design_gains(cfg, stand_in, off, grid, (-10.0, 10.0)) == grid[2]
+    assert rates.design_gains(cfg, stand_in, off, grid[:1], (-10.0, 10.0)) == grid[0]
+
+
 def test_report_and_summary_print_the_table_and_the_check(study, section):
     from hystcomp.reproduce.outputs import report_markdown
 
@@ -134,7 +197,8 @@ def test_check_note_follows_the_figures():
      r"out of pi, mpi, gpi, kp, pi-poly; got 'kp rate-pi'"),
     ("[rates]\nrate_candidates = 'kp'\n",
      r"rates.rate_candidates must be a space-separated list of distinct families out of "
-     r"pi-creep, rate-pi, rate-pi-lp, hammerstein, hammerstein-static; got 'kp'"),
+     r"pi-creep, rate-pi, rate-pi-lp, hammerstein, hammerstein-static, hammerstein-lag; "
+     r"got 'kp'"),
     ("[rates.quick]\nrate_candidates = 'rate-pi rate-pi'\n",
      r"rates.quick.rate_candidates must be"),
     ("[rates]\nfrequencies = [1.0, 2501.0]\n", r"rates.frequencies must be a non-empty list "
@@ -149,6 +213,8 @@ def test_check_note_follows_the_figures():
     ("[rates]\nperiods = 1\n", r"rates.periods must be an integer >= 2"),
     ("[rates]\ncheck_factor = 0.5\n", r"rates.check_factor must be a number >= 1"),
     ("[rates.quick]\nrate_weight = 1e-4\n", r"unknown config key rates.quick.rate_weight"),
+    ("[rates]\nhybrid_gains = 'tuned'\n", r"config key rates.hybrid_gains must be one of "
+     r"designed, proportional, hand_tuned; got 'tuned'"),
 ])
 def test_bad_rates_config_is_refused_naming_the_key(tmp_path, text, message):
     path = tmp_path / "c.toml"
@@ -162,8 +228,11 @@ def test_bad_rates_config_is_refused_naming_the_key(tmp_path, text, message):
 
 def test_a_rate_candidate_that_takes_a_static_model_is_fitted_over_the_given_one():
     """``hammerstein-static`` among the rate candidates keeps the static model it is given
-    (the section passes its best static one) and fits only its dynamics; the others ignore
-    it."""
+    (the section passes its best static one) and fits only its dynamics; ``hammerstein-lag``
+    refits that model's family at its quick size on the given rows of each lagged input; the
+    others ignore it."""
+    from scipy.signal import lfilter
+
     from hystcomp.datasets import Dataset
     from hystcomp.models import HammersteinModel, PIModel
 
@@ -173,11 +242,19 @@ def test_a_rate_candidate_that_takes_a_static_model_is_fitted_over_the_given_one
     plant = HammersteinModel(1.0, [0.1, 0.2], [0.3, 0.2], [-0.9], [0.1], ts, 0.1)
     data = Dataset(t, u, plant(u))
     static = PIModel(1.0, [0.1, 0.2], [0.3, 0.2], 0.1)        # the plant's static part
-    name, model, table = rates._best(["rate-pi", "hammerstein-static"], data, data, ts,
-                                     static)
+    given = ("pi", static, slice(0, 2000, 2))
+    name, model, table = rates._best(["rate-pi", "hammerstein-static"], data, data, ts, given)
     assert {row["name"] for row in table} == {"rate-pi", "hammerstein-static"}
     assert name == "hammerstein-static" and table[0]["validation_nrmse_percent"] < 1e-6
-    over = rates._best(["hammerstein-static"], data, data, ts, static)[1]
+    over = rates._best(["hammerstein-static"], data, data, ts, given)[1]
+    lag = rates._best(["hammerstein-lag"], data, data, ts, given)[1]
+    # S: the given model's family at its quick size, refitted to the given rows of the input
+    # behind the lag found (0.53 ms: the 1 Hz rows show some of G's loop)
+    lam = np.exp(-ts / lag.input_time_constant)
+    lagged = lfilter([1 - lam], [1, -lam], u)
+    refit = family("pi").fit_model(lagged[:2000:2], plant(u)[:2000:2],
+                                   n_operators=family("pi").quick_size).model
+    assert 0 < lag.input_time_constant < 1e-3 and lag.static == refit
     assert over.static is static and over.sample_time == ts
     # the plant's lag exactly (its second pole at 0: the plant has one)
     np.testing.assert_allclose(np.sort(np.abs(over.poles)), [0.0, 0.9], atol=1e-6)

@@ -15,15 +15,24 @@ validation record (at ``validation_frequencies``), none at a tracked rate. Compa
   take the loops the lags open for hysteresis);
 * **rate_aware**: the best family of ``rate_candidates`` (models with dynamics or
   rate-dependent thresholds at the record's sample time), fitted to the whole record; a
-  family whose fit takes a ``static`` model (``hammerstein-static``) is fitted over the best
-  static one, its linear dynamics only to the whole record.
+  family whose fit takes a ``static`` model (``hammerstein-static``, ``hammerstein-lag``) is
+  fitted over the best static one, its linear dynamics (and input lag) only to the whole
+  record.
 
 Each family at its registry's quick size (:mod:`hystcomp.model_registry`); the best of a group
 is the lowest free-run NRMSE of the output on the validation record. Each model is
 compensated by its exact inverse (:class:`~hystcomp.control.InverseFeedforward`), open loop and
-hybrid u = sat(H⁻¹[r] + PID(e)) (:func:`~hystcomp.problems.msma.make_hybrid`, the ``[pid]``
-hand-tuned gains for all), on the one-sided reference ``offset - amplitude cos(2 pi f t)`` of
-``[reference]`` at each of ``frequencies``, ``periods`` periods, scored over the last one. The
+hybrid u = sat(H⁻¹[r] + PID(e)) (:func:`~hystcomp.problems.msma.make_hybrid`) with gains
+set by ``hybrid_gains``: ``designed`` (the default) chooses each method's gains without the
+plant, on the best identified model (the lowest validation NRMSE of both groups) standing in
+for it (a :class:`~hystcomp.plants.PIPlant` over its kernel, the ``[plant]`` sensor noise
+of another seed): of the ``[pid]`` hand-tuned gains scaled by :data:`KP_FACTORS` and
+:data:`KI_FACTORS`, the lowest worst error rate over the tracked references
+(:func:`design_gains`; the method whose model stands in sees only what its exact inverse
+cannot do there, a command beyond the input range, and the noise its feedback adds);
+``proportional`` runs the hand-tuned Kp alone, ``hand_tuned`` all three. Each runs on the
+one-sided reference ``offset - amplitude cos(2 pi f t)`` of ``[reference]`` at each of
+``frequencies``, ``periods`` periods, scored over the last one. The
 figure of merit is the error rate, 100 max|e| / reference range (%), of the measured output.
 With ``workers=2`` the section runs in the sections worker after ``compensators``
 (:mod:`hystcomp.reproduce._worker`).
@@ -48,6 +57,7 @@ from ..loop import SimulationResult, simulate
 from ..metrics import fit_metrics
 from ..model_registry import families as registered_families
 from ..model_registry import family
+from ..plants import PIPlant
 from ..problems.msma import make_hybrid, make_plant
 from ..signals import Signal, one_sided_sinusoid
 from .config import Rule
@@ -58,6 +68,12 @@ NAME = "rates"
 #: The compared compensators (keys of the results) and their labels.
 METHODS = {"paper": "paper method", "static": "best static", "rate_aware": "best rate-aware"}
 LOOPS = {"open_loop": "open loop", "hybrid": "hybrid"}
+#: The rules of ``[rates] hybrid_gains`` (:func:`hybrid_gains`).
+GAIN_RULES = ("designed", "proportional", "hand_tuned")
+#: The gains the ``designed`` rule tries: the [pid] hand-tuned Kp times each of these, with
+#: the hand-tuned Ki times each of :data:`KI_FACTORS` (Kd as hand-tuned).
+KP_FACTORS = (0.0, 1 / 3, 1.0, 3.0)
+KI_FACTORS = (0.0, 1.0)
 _FREQUENCY = Rule(list, low=0, low_open=True)
 _KEYS = {
     "frequencies": _FREQUENCY,
@@ -75,6 +91,7 @@ _KEYS = {
 RULES: dict[str, Rule] = {
     f"{NAME}.rate_weight": Rule(float, low=0, high=1.0),
     **{f"{NAME}.{k}": r for k, r in _KEYS.items()},
+    f"{NAME}.hybrid_gains": Rule(str),
     f"{NAME}.check_frequencies": _FREQUENCY,
     f"{NAME}.check_factor": Rule(float, low=1.0),
     **{f"{NAME}.quick.{k}": _KEYS[k] for k in ("periods", "n_operators", "static_candidates",
@@ -119,6 +136,9 @@ def check(cfg: dict[str, Any]) -> None:
             raise ConfigError(f"config key {NAME}.{key} must be a non-empty list of rates of "
                               f"at least {1 / limit:g} samples a period at plant.sample_time "
                               f"= {ts!r} s (<= {limit / ts:g} Hz); got {fs!r}")
+    if rc["hybrid_gains"] not in GAIN_RULES:
+        raise ConfigError(f"config key {NAME}.hybrid_gains must be one of "
+                          f"{', '.join(GAIN_RULES)}; got {rc['hybrid_gains']!r}")
     if not set(rc["check_frequencies"]) <= set(rc["frequencies"][1:]):
         raise ConfigError(f"config key {NAME}.check_frequencies must be rates of "
                           f"{NAME}.frequencies after the first ({rc['frequencies'][1:]!r}), "
@@ -136,6 +156,7 @@ class RatesSection:
     chosen: dict[str, str]
     simulations: dict[tuple[str, str, float], SimulationResult]
     seconds: float
+    gains: dict[str, list[float]] | None = None
 
     @property
     def frequencies(self) -> list[float]:
@@ -171,6 +192,7 @@ class RatesSection:
         return {"settings": s, "error_rate_unit": "% of the reference range (100 max|e| / "
                 "range), measured output", "record_samples": self.record_samples,
                 "models": dict(self.chosen), "selection": self.selection,
+                "hybrid_gains": self.gains,
                 "error_rate_percent": rates, "hybrid_over_first_rate": ratios,
                 "check": {"frequencies": s["check_frequencies"], "factor": s["check_factor"],
                           "holds": {m: self.holds(m) for m in METHODS}}}
@@ -183,7 +205,7 @@ class RatesSection:
                  f"MSMA with `rate_weight` {s['rate_weight']:g} s (switching fields move by "
                  "rate_weight |dB/dt|); error rate (100 max|e| / reference range, %, measured "
                  f"output) over the last of {s['periods']} periods at each rate; hybrid gains "
-                 "[pid] hand_tuned.", "",
+                 f"{self.gains_words()}.", "",
                  f"| method | loop | {heads} |", "|---|---|" + "---|" * len(self.frequencies)]
         for m, label in METHODS.items():
             name = self.chosen[m]
@@ -206,6 +228,24 @@ class RatesSection:
                   f"{s['n_operators']} stop operators.",
                   f"- **Check.** {check_note(self)}", ""]
         return lines
+
+    def gains_words(self) -> str:
+        """The hybrid gains and the rule that set them, for the report."""
+        rule = self.settings["hybrid_gains"]
+        if rule != "designed":
+            return {"proportional": "[pid] hand_tuned Kp alone (Ki = Kd = 0)",
+                    "hand_tuned": "[pid] hand_tuned"}[rule]
+        each = "; ".join(f"{METHODS[m]} [{', '.join(f'{g:.4g}' for g in self.gains[m])}]"
+                         for m in METHODS)
+        return (f"designed on the best identified model ({self.design_model}) standing in "
+                f"for the plant, [Kp, Ki, Kd]: {each}")
+
+    @property
+    def design_model(self) -> str:
+        """The family of the model the ``designed`` gains were chosen on."""
+        best = min(("static", "rate_aware"),
+                   key=lambda g: self.selection[g][0]["validation_nrmse_percent"])
+        return self.chosen[best]
 
     def summary(self) -> list[str]:
         """The section's lines of the command's output: each method's error rates (%) at
@@ -243,17 +283,50 @@ def check_note(section: RatesSection) -> str:
             + ", ".join(lowest) + ".")
 
 
+def hybrid_gains(cfg: dict[str, Any]) -> list[list[float]]:
+    """The ``[Kp, Ki, Kd]`` a hybrid may run under ``[rates] hybrid_gains``: ``hand_tuned``
+    the ``[pid]`` hand-tuned gains; ``proportional`` their Kp alone; ``designed`` the grid of
+    :data:`KP_FACTORS` x :data:`KI_FACTORS` times them, those without the integral first,
+    each by growing Kp (:func:`design_gains` keeps the first of equal costs)."""
+    kp, ki, kd = cfg["pid"]["hand_tuned"]
+    rule = cfg[NAME]["hybrid_gains"]
+    if rule == "hand_tuned":
+        return [[kp, ki, kd]]
+    if rule == "proportional":
+        return [[kp, 0.0, 0.0]]
+    return [[a * kp, b * ki, kd] for b in KI_FACTORS for a in KP_FACTORS]
+
+
+def design_gains(cfg: dict[str, Any], stand_in, runs, candidates: list[list[float]],
+                 u_range: tuple[float, float]) -> list[float]:
+    """The candidate gains whose hybrid has the lowest worst error rate over ``runs`` on
+    ``stand_in()`` (a fresh plant each run), the first of equal costs kept.
+
+    ``runs`` are ``(feedforward, reference, start)`` of one method at each tracked rate.
+    """
+    if len(candidates) == 1:
+        return candidates[0]
+    costs = [max(simulate(stand_in(), make_hybrid(cfg, ff, g, u_range), ref,
+                          start=start).metrics["error_rate_percent"]
+                 for ff, ref, start in runs) for g in candidates]
+    return candidates[int(np.argmin(costs))]
+
+
 def _score(model, data: Dataset) -> float:
     """Free-run NRMSE (%) of ``model``'s output from rest over ``data`` (of its output range)."""
     return fit_metrics(data.y, run_from(model, data.u, None))["nrmse_percent"]
 
 
 def _best(names: list[str], training: Dataset, validation: Dataset, sample_time: float,
-          static: Any = None) -> tuple[str, Any, list[dict[str, Any]]]:
+          static: tuple[str, Any, slice] | None = None
+          ) -> tuple[str, Any, list[dict[str, Any]]]:
     """Each family of ``names`` fitted at its quick size to ``training`` (a timed family at
-    ``sample_time``; one whose fit takes a ``static`` model, over ``static``) and scored by
-    :func:`_score` on ``validation``; the best (name, model) and the table, best first (a
-    refused fit ranks last with its reason)."""
+    ``sample_time``) and scored by :func:`_score` on ``validation``; the best (name, model)
+    and the table, best first (a refused fit ranks last with its reason). ``static``:
+    ``(family, model, rows)`` of the best static model and the samples it was fitted to; a
+    fit that takes a ``static`` model runs over that model, or, when the family searches
+    an input lag, refits that family at its quick size on those rows of each lagged
+    input."""
     table, models = [], {}
     for name in names:
         fam = family(name)
@@ -262,7 +335,11 @@ def _best(names: list[str], training: Dataset, validation: Dataset, sample_time:
         if "timed" in fam.tags:
             options["sample_time"] = sample_time
         if static is not None and fam.fit_takes("static"):
-            options["static"] = static
+            if fam.options.get("input_time_constant", 0.0) is None:
+                options.update(base=static[0], static_size=family(static[0]).quick_size,
+                               static_rows=static[2])
+            else:
+                options["static"] = static[1]
         try:
             models[name] = fam.fit_model(training.u, training.y, **options).model
         except FitRejectedError as exc:
@@ -318,7 +395,8 @@ def _run(cfg: dict[str, Any], noise_seed: int) -> RatesSection:
                           s["identification_periods"], ts)
     ic = cfg["identification"]
     step = s["static_decimation"]
-    slow_fit = Dataset(slow.t[::step], slow.u[::step], slow.y[::step],
+    static_rows = slice(0, slow.u.size, step)
+    slow_fit = Dataset(slow.t[static_rows], slow.u[static_rows], slow.y[static_rows],
                        input_unit=slow.input_unit, output_unit=slow.output_unit)
     paper = identify_inverse(slow_fit, n_operators=s["n_operators"], method=ic["method"],
                              solver=ic["solver"], monotone=ic["monotone"],
@@ -327,7 +405,7 @@ def _run(cfg: dict[str, Any], noise_seed: int) -> RatesSection:
     groups = _groups(s)
     static, static_model, static_table = _best(groups["static"], slow_fit, validation, ts)
     rate, rate_model, rate_table = _best(groups["rate"], training, validation, ts,
-                                         static_model)
+                                         (static, static_model, static_rows))
     chosen = {"paper": "inverse-pi", "static": static, "rate_aware": rate}
 
     def feedforward(method: str, reference: np.ndarray) -> Replay:
@@ -341,22 +419,36 @@ def _run(cfg: dict[str, Any], noise_seed: int) -> RatesSection:
         return Replay(ff, reference)
 
     rc = cfg["reference"]
-    gains = cfg["pid"]["hand_tuned"]
-    sims: dict[tuple[str, str, float], SimulationResult] = {}
+    runs: dict[str, list[tuple[Replay, Signal, int]]] = {m: [] for m in METHODS}
     for f in s["frequencies"]:
         n = int(round(s["periods"] / f / ts))
         ref = one_sided_sinusoid(rc["amplitude"], f, ts, n * ts, offset=rc["offset"])
         ref = Signal(ref.t[:n], ref.values[:n])
         start = n - int(round(1.0 / f / ts))
         for m in METHODS:
-            ff = feedforward(m, ref.values)
+            runs[m].append((feedforward(m, ref.values), ref, start))
+    selection = {"static": static_table, "rate_aware": rate_table}
+    design = (static_model if static_table[0]["validation_nrmse_percent"]
+              < rate_table[0]["validation_nrmse_percent"] else rate_model)
+
+    def stand_in():
+        """The best identified model as the plant, with the [plant] sensor noise of another
+        seed than the evaluation's."""
+        return PIPlant(design, u_range, noise_rms=cfg["plant"]["noise_rms"],
+                       seed=noise_seed + 1, sample_time=ts)
+
+    candidates = hybrid_gains(cfg)
+    gains = {m: [float(g) for g in design_gains(cfg, stand_in, runs[m], candidates, u_range)]
+             for m in METHODS}
+    sims: dict[tuple[str, str, float], SimulationResult] = {}
+    for m in METHODS:
+        for f, (ff, ref, start) in zip(s["frequencies"], runs[m]):
             for lp in LOOPS:
-                ctl = make_hybrid(cfg, ff, gains, u_range) if lp == "hybrid" else ff
+                ctl = make_hybrid(cfg, ff, gains[m], u_range) if lp == "hybrid" else ff
                 sims[(m, lp, f)] = simulate(plant(), ctl, ref, start=start)
     return RatesSection(s, {"training": int(training.u.size), "slow_segment": int(slow.u.size),
                             "validation": int(validation.u.size)},
-                        {"static": static_table, "rate_aware": rate_table}, chosen, sims,
-                        time.perf_counter() - t0)
+                        selection, chosen, sims, time.perf_counter() - t0, gains)
 
 
 def figure(section: RatesSection):
