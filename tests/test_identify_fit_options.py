@@ -1,8 +1,9 @@
 """``identify``'s per-family fit options, declared by the families' registry descriptors
-(:class:`hystcomp.model_registry.FitOption`): pi-poly's ``--degree``/``--even``, hammerstein's
+(:class:`hystcomp.model_registry.FitOption`): pi-poly's ``--degree``/``--even``, the
+hysteretic oscillator's ``--degree`` (odd, other bounds than pi-poly's), hammerstein's
 ``--na``/``--nb``, pi-creep's ``--n-creep``/``--creep-range``; each at a non-default value (the
-fitted model has it, and is the library's fit with it) and at its limits from both sides, and
-refused in one line for a family that does not offer it."""
+fitted model has it, and is the library's fit with it) and at its limits from both sides, for
+each family that offers it, and refused in one line for a family that does not offer it."""
 
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ from hystcomp.model_registry import (BUILTIN, OPTION_KINDS, Family, FitOption, f
 from ._cli import error_line
 from .test_creep import _model as _creep_plant, _steps
 from .test_hammerstein import _plant as _hammerstein_plant, _sines
+from .test_oscillator import TS as _OSC_TS, _force, _true as _oscillator
 from .test_pi_poly import _bipolar, _bouc_wen_plant
 
 
@@ -49,7 +51,9 @@ def records(tmp_path_factory) -> dict[str, Path]:
     u = _steps(1, 12, 300)
     hold = _write(folder / "hold.csv", 1e-2, u,
                   _creep_plant()(u) + 1e-3 * rng.standard_normal(u.size))
-    return {"pi-poly": bf, "hammerstein": ham, "pi-creep": hold}
+    u = _force(2000)
+    osc = _write(folder / "osc.csv", _OSC_TS, u, _oscillator(coefficients=[2e-6])(u))
+    return {"pi-poly": bf, "hammerstein": ham, "pi-creep": hold, "hysteretic-oscillator": osc}
 
 
 def _identify(record: Path, family: str, out: Path, *options: str) -> int:
@@ -84,25 +88,39 @@ def test_pi_poly_degree_and_even(records, tmp_path, capsys):
     assert load_model(tmp_path / "d1.json").degree == 1
 
 
+@pytest.mark.parametrize("family, options, message", [
+    ("pi-poly", ["--degree", "0"], "must be 1<=x<=8 for pi-poly; got 0"),
+    ("pi-poly", ["--degree", "9"], "must be 1<=x<=8 for pi-poly; got 9"),
+    ("hysteretic-oscillator", ["--degree", "0"], "must be 1, 3, 5 or 7 for "
+                                                 "hysteretic-oscillator; got 0"),
+    ("hysteretic-oscillator", ["--degree", "2"], "must be 1, 3, 5 or 7 for "
+                                                 "hysteretic-oscillator; got 2"),
+    # pi-poly's upper limit is beyond the oscillator's
+    ("hysteretic-oscillator", ["--degree", "8"], "must be 1, 3, 5 or 7 for "
+                                                 "hysteretic-oscillator; got 8"),
+    ("hysteretic-oscillator", ["--degree", "9"], "must be 1, 3, 5 or 7 for "
+                                                 "hysteretic-oscillator; got 9"),
+    ("hammerstein", ["--na", "-1"], "must be x>=0 for hammerstein; got -1"),
+    ("hammerstein", ["--nb", "0"], "must be x>=1 for hammerstein; got 0"),
+    ("pi-creep", ["--n-creep", "0"], "must be x>=1 for pi-creep; got 0"),
+    ("pi-creep", ["--creep-range", "0", "1"], "must be x>0 for pi-creep; got 0"),
+    ("pi-creep", ["--creep-range", "1", "1"], "must be LOW HIGH with LOW < HIGH; got 1 1"),
+])
+def test_values_beyond_the_limits_are_refused_in_one_line(family, options, message, records,
+                                                          tmp_path, capsys):
+    assert _identify(records[family], family, tmp_path / "m.json", *options) == 2
+    assert error_line(capsys) == f"hystcomp: error: Invalid value for {options[0]}: {message}"
+    assert not (tmp_path / "m.json").exists()
+
+
 @pytest.mark.parametrize("options, message", [
-    (["--degree", "0"], "Invalid value for '--degree': 0 is not in the range 1<=x<=8."),
-    (["--degree", "9"], "Invalid value for '--degree': 9 is not in the range 1<=x<=8."),
-    (["--na", "-1"], "Invalid value for '--na': -1 is not in the range x>=0."),
-    (["--nb", "0"], "Invalid value for '--nb': 0 is not in the range x>=1."),
-    (["--n-creep", "0"], "Invalid value for '--n-creep': 0 is not in the range x>=1."),
-    (["--creep-range", "0", "1"], "Invalid value for '--creep-range': 0.0 is not in the range "
-                                  "x>0.0."),
-    (["--creep-range", "1", "1"], "Invalid value for --creep-range: must be LOW HIGH with "
-                                  "LOW < HIGH; got 1 1"),
+    (["--degree", "2.5"], "Invalid value for '--degree': '2.5' is not a valid integer."),
     (["--creep-range", "1", "nan"], "Invalid value for '--creep-range': 'nan' is not a finite"),
 ])
-def test_values_beyond_the_limits_are_refused_in_one_line(options, message, records, tmp_path,
+def test_values_not_of_the_kind_are_refused_by_the_parser(options, message, records, tmp_path,
                                                           capsys):
-    keyword = next(kw for kw in identify_module.FIT_OPTIONS if _flag(kw) == options[0])
-    owner = identify_module.FIT_OPTIONS[keyword][0][0]
-    assert _identify(records[owner], owner, tmp_path / "m.json", *options) == 2
+    assert _identify(records["pi-creep"], "pi-creep", tmp_path / "m.json", *options) == 2
     assert error_line(capsys).startswith(f"hystcomp: error: {message}")
-    assert not (tmp_path / "m.json").exists()
 
 
 def test_the_upper_limit_of_degree_is_the_models_and_is_accepted():
@@ -113,6 +131,39 @@ def test_the_upper_limit_of_degree_is_the_models_and_is_accepted():
     ctx = cli.commands["identify"].make_context("identify", ["d.csv", "-o", "m.json",
                                                              "--degree", str(MAX_DEGREE)])
     assert ctx.params["degree"] == MAX_DEGREE
+
+
+def test_oscillator_degree_at_its_limits_is_the_librarys_fit(records, tmp_path, capsys):
+    """The oscillator takes the odd degrees pi-poly's bounds do not describe: 3 fits the
+    cubic map of its own plant (a_3 of it), 7 (its upper limit, within pi-poly's too) three
+    coefficients, 1 (the lower limit) none; each the library's fit with that degree; and the
+    operator count of its plays is --n-operators."""
+    rec = records["hysteretic-oscillator"]
+    assert _identify(rec, "hysteretic-oscillator", tmp_path / "o3.json", "--degree", "3") == 0
+    assert "fitting hysteretic-oscillator with 4 operators, --degree 3 on" \
+        in capsys.readouterr().out
+    model = load_model(tmp_path / "o3.json")
+    assert model.coefficients.size == 1 and model.thresholds.size == 4
+    assert model == _library(rec, "hysteretic-oscillator", degree=3)
+    assert read_provenance(tmp_path / "o3.json")["fit_settings"]["degree"] == 3
+    assert _identify(rec, "hysteretic-oscillator", tmp_path / "o7.json", "--degree", "7") == 0
+    model = load_model(tmp_path / "o7.json")
+    assert model.coefficients.size == 3
+    assert model == _library(rec, "hysteretic-oscillator", degree=7)
+    assert _identify(rec, "hysteretic-oscillator", tmp_path / "o1.json", "--degree", "1",
+                     "--n-operators", "2") == 0
+    model = load_model(tmp_path / "o1.json")
+    assert model.coefficients.size == 0 and model.thresholds.size == 2
+
+
+def test_pi_poly_degree_at_the_oscillators_upper_limit_and_beyond(records, tmp_path):
+    """pi-poly is checked against its own bounds, not the oscillator's choices: an even
+    degree and 8 are accepted."""
+    rec = records["pi-poly"]
+    for degree in (2, 8):
+        out = tmp_path / f"d{degree}.json"
+        assert _identify(rec, "pi-poly", out, "--degree", str(degree)) == 0
+        assert load_model(out).degree == degree
 
 
 def test_hammerstein_orders(records, tmp_path, capsys):
@@ -185,9 +236,12 @@ def test_every_builtin_fit_option_is_its_fits_keyword_and_default():
             default = params[opt.keyword].default
             assert (tuple(default) if opt.kind == "range" else default) == opt.default
             assert opt.kind in OPTION_KINDS and opt.flag in help_text
-            assert f"{fam.name}: {opt.help}" in " ".join(help_text.split())
+            # without white space: the help wraps lines at spaces and at hyphens
+            assert "".join(f"{fam.name}: {opt.help}".split()) in "".join(help_text.split())
+            if opt.allowed:
+                assert f"allowed:{opt.allowed}".replace(" ", "") in "".join(help_text.split())
             offered += 1
-    assert offered == 8
+    assert offered == 9
 
 
 _GOOD = dict(name="pi-opt", role="forward", model="hystcomp.models.pi:PIModel",
@@ -207,6 +261,18 @@ _GOOD = dict(name="pi-opt", role="forward", model="hystcomp.models.pi:PIModel",
     (dict(keyword="degree", kind="int", help="x", low=3, high=3), "low of FitOption 'degree' "
                                                                   "must be < high"),
     (dict(keyword="degree", kind="int", help="x", low_open=1), "low_open of FitOption"),
+    (dict(keyword="even", kind="flag", help="x", choices=(1, 2)), "choices of FitOption 'even' "
+                                                                   "must be None for a 'flag'"),
+    (dict(keyword="degree", kind="int", help="x", low=1, choices=(1, 3)), "must be None for an? "
+                                                                          "'int' option or one "
+                                                                          "with bounds"),
+    (dict(keyword="degree", kind="int", help="x", choices=()), r"must be distinct int values; "
+                                                               r"got \(\)"),
+    (dict(keyword="degree", kind="int", help="x", choices=(1, 1.5)), "distinct int values"),
+    (dict(keyword="degree", kind="int", help="x", choices=(1, 1)), "distinct int values"),
+    (dict(keyword="degree", kind="int", help="x", choices=(1, True)), "distinct int values"),
+    (dict(keyword="degree", kind="int", help="x", default=2, choices=(1, 3)),
+     r"default of FitOption 'degree' must be one of its choices \(1, 3\); got 2"),
 ])
 def test_fit_option_refusals_name_the_field_and_value(kwargs, match):
     with pytest.raises(ValidationError, match=match):
@@ -224,14 +290,23 @@ def test_a_family_refuses_a_keyword_twice_or_the_size():
         Family(**_GOOD, fit_options=({"keyword": "degree"},))
 
 
-def test_one_option_name_has_one_meaning_across_families():
-    """A family (a plugin's) offering --degree with other bounds than pi-poly's is refused
-    by the registry; with the same kind and bounds it is accepted."""
-    other = FitOption("degree", "int", "degree of something else", 3, low=1, high=12)
+def test_one_option_name_has_one_kind_across_families(monkeypatch):
+    """A family (a plugin's) offering --degree as another kind than pi-poly's int is
+    refused by the registry; as an int with its own bounds and choices it is accepted, and
+    the descriptors keep them (identify checks a value against the chosen family's)."""
+    from hystcomp import model_registry
+
+    monkeypatch.setattr(model_registry, "_REGISTERED", {})   # this process's registry, restored
+    other = FitOption("degree", "float", "degree of something else", 3.0, low=1.0)
     with pytest.raises(ValidationError, match=r"fit option --degree of family 'pi-opt' .*must "
-                                              r"mean what it means for 'pi-poly'"):
+                                              r"be of the kind it is for 'hysteretic-"
+                                              r"oscillator' .*'int'; got 'float'"):
         register_family(Family(**_GOOD, fit_options=(other,)))
     assert "pi-opt" not in families()
+    mine = FitOption("degree", "int", "degree of something else", 4, choices=(2, 4, 6))
+    register_family(Family(**_GOOD, fit_options=(mine,)))
+    assert families()["pi-opt"].fit_options == (mine,) and mine.allowed == "2, 4 or 6"
+    assert families()["pi-poly"].fit_options[0].allowed == "1<=x<=8"
 
 
 def test_a_fit_option_spelled_like_identifys_own_option_is_refused(monkeypatch):

@@ -107,9 +107,13 @@ class FitOption:
         Bounds of the value (of both ends of a range); none for a flag.
     low_open : bool, default False
         ``low`` itself is excluded.
+    choices : sequence of int or float, optional
+        The only values allowed (an int or float option without bounds), e.g. the odd
+        degrees ``(1, 3, 5, 7)``.
 
-    Two families that offer one keyword offer it with one kind and the same bounds (one
-    option name, one meaning).
+    Two families that offer one keyword offer it with one kind (one option of ``identify``);
+    its bounds, choices and default are each family's, and ``identify`` checks a value
+    against the chosen family's.
     """
 
     keyword: str
@@ -119,6 +123,7 @@ class FitOption:
     low: float | None = None
     high: float | None = None
     low_open: bool = False
+    choices: tuple | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.keyword, str) or not self.keyword.isidentifier() \
@@ -144,6 +149,26 @@ class FitOption:
         if not isinstance(self.low_open, bool):
             raise ValidationError(f"low_open of {owner} must be a bool; got "
                                   f"{self.low_open!r}")
+        if self.choices is not None:
+            self._check_choices(owner)
+
+    def _check_choices(self, owner: str) -> None:
+        """``choices``: distinct values of an int or float option without bounds, the
+        default among them."""
+        if self.kind not in ("int", "float") or self.low is not None or self.high is not None:
+            raise ValidationError(f"choices of {owner} must be None for a {self.kind!r} "
+                                  f"option or one with bounds; got {self.choices!r}")
+        choices = tuple(self.choices) if isinstance(self.choices, (tuple, list)) else ()
+        fits = (lambda v: isinstance(v, int) and not isinstance(v, bool)) \
+            if self.kind == "int" else _real
+        if not choices or not all(fits(v) for v in choices) \
+                or len(set(choices)) != len(choices):
+            raise ValidationError(f"choices of {owner} must be distinct {self.kind} values; "
+                                  f"got {self.choices!r}")
+        if self.default is not None and self.default not in choices:
+            raise ValidationError(f"default of {owner} must be one of its choices "
+                                  f"{choices}; got {self.default!r}")
+        object.__setattr__(self, "choices", choices)
 
     @property
     def flag(self) -> str:
@@ -151,9 +176,17 @@ class FitOption:
         return "--" + self.keyword.replace("_", "-")
 
     @property
-    def meaning(self) -> tuple:
-        """What must agree between two families that offer the keyword: kind and bounds."""
-        return self.kind, self.low, self.high, self.low_open
+    def allowed(self) -> str:
+        """The values it takes, as ``identify --help`` says them (``1<=x<=8``, ``x>0``,
+        ``1, 3, 5 or 7``); empty when any value of its kind is."""
+        if self.choices is not None:
+            *head, last = (f"{v:g}" for v in self.choices)
+            return f"{', '.join(head)} or {last}" if head else last
+        low = "" if self.low is None else f"{self.low:g}{'<' if self.low_open else '<='}"
+        high = "" if self.high is None else f"<={self.high:g}"
+        if low and not high:
+            return f"x{'>' if self.low_open else '>='}{self.low:g}"
+        return f"{low}x{high}" if low or high else ""
 
 
 @dataclass(frozen=True)
@@ -377,6 +410,9 @@ BUILTIN = (
            help="hysteretic oscillator (a mass-spring-damper with a PI restoring force of the "
                 "displacement, fitted by simulation error; runs at the record's sample time), "
                 "no compensator",
+           fit_options=(FitOption("degree", "int", "odd degree of the output map g of the "
+                                  "restoring force (1: the PI force)", 1,
+                                  choices=(1, 3, 5, 7)),),
            not_a_compensator="it is inverted through its dynamics by "
                              "HystereticOscillatorModel.feedforward on a smooth reference, "
                              "not by a compensator of the compiled contract"),
@@ -421,11 +457,11 @@ def _add(table: dict[str, Family], fam: Any, source: str) -> None:
     for opt in fam.fit_options:
         for known in table.values():
             theirs = next((o for o in known.fit_options if o.keyword == opt.keyword), None)
-            if theirs is not None and known.name != fam.name and theirs.meaning != opt.meaning:
+            if theirs is not None and known.name != fam.name and theirs.kind != opt.kind:
                 raise ValidationError(
-                    f"fit option {opt.flag} of family {fam.name!r} ({source}) must mean what "
-                    f"it means for {known.name!r}: kind and bounds {theirs.meaning}; got "
-                    f"{opt.meaning}")
+                    f"fit option {opt.flag} of family {fam.name!r} ({source}) must be of the "
+                    f"kind it is for {known.name!r} (one option of identify), "
+                    f"{theirs.kind!r}; got {opt.kind!r}")
     table[fam.name] = fam
 
 

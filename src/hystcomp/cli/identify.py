@@ -49,8 +49,8 @@ FAMILIES: dict[str, Family] = families()
 
 def _fit_options() -> dict[str, list[tuple[str, FitOption]]]:
     """The options of the families' fits (:attr:`Family.fit_options`) by keyword: the
-    families that offer it, each with its descriptor (one kind and bounds for all,
-    :func:`hystcomp.model_registry.register_family`)."""
+    families that offer it, each with its descriptor (one kind for all, its bounds each
+    family's, :func:`hystcomp.model_registry.register_family`)."""
     table: dict[str, list[tuple[str, FitOption]]] = {}
     for name, fam in FAMILIES.items():
         for opt in fam.fit_options:
@@ -63,19 +63,19 @@ FIT_OPTIONS = _fit_options()
 
 
 def _fit_option(uses: list[tuple[str, FitOption]]) -> click.Option:
-    """The option of a family fit option, offered by the families of ``uses``: not given,
-    it is None (the fit's default applies)."""
+    """The option of a family fit option, offered by the families of ``uses``, its help
+    each family's meaning, default and allowed values: not given, it is None (the fit's
+    default applies). The parser takes any value of the kind;
+    :func:`_given_fit_options` checks it against the chosen family's bounds."""
     opt = uses[0][1]
-    text = "; ".join(f"{name}: {o.help}" + ("" if o.default is None else
-                                             f" [default: {_value_text(o, o.default)}]")
-                     for name, o in uses)
+    text = "; ".join(f"{name}: {o.help}" + (f" [{'; '.join(notes)}]" if (notes := [
+        *([] if o.default is None else [f"default: {_value_text(o, o.default)}"]),
+        *([f"allowed: {o.allowed}"] if o.allowed else [])]) else "") for name, o in uses)
     if opt.kind == "flag":
         return click.Option([f"{opt.flag}/--no-{opt.flag[2:]}", opt.keyword], default=None,
                             help=text + ".")
-    kind = (click.IntRange(opt.low, opt.high, min_open=opt.low_open) if opt.kind == "int"
-            else Finite(opt.low, opt.high, min_open=opt.low_open))
-    return click.Option([opt.flag, opt.keyword], type=kind, default=None,
-                        nargs=2 if opt.kind == "range" else 1,
+    return click.Option([opt.flag, opt.keyword], type=click.INT if opt.kind == "int"
+                        else Finite(), default=None, nargs=2 if opt.kind == "range" else 1,
                         metavar="LOW HIGH" if opt.kind == "range" else None, help=text + ".")
 
 
@@ -94,10 +94,19 @@ def _with_fit_options(command: click.Command) -> click.Command:
     return command
 
 
+def _outside(opt: FitOption, value) -> bool:
+    """Whether a number is outside the option's choices or bounds."""
+    if opt.choices is not None:
+        return value not in opt.choices
+    return ((opt.low is not None and (value < opt.low or (opt.low_open and value == opt.low)))
+            or (opt.high is not None and value > opt.high))
+
+
 def _given_fit_options(ctx: click.Context, kind: str, family: Family | None,
                        values: dict) -> dict:
     """The fit options set on the command line (keyword -> value), refused (one line)
-    for a family that does not offer them; a range's ends in order."""
+    for a family that does not offer them or outside the family's bounds or choices; a
+    range's ends in order."""
     given = {kw: v for kw, v in values.items() if ctx.get_parameter_source(kw).name != "DEFAULT"}
     offered = {} if family is None else {o.keyword: o for o in family.fit_options}
     for kw, value in given.items():
@@ -106,16 +115,23 @@ def _given_fit_options(ctx: click.Context, kind: str, family: Family | None,
             owners = ", ".join(name for name, _ in FIT_OPTIONS[kw])
             raise click.BadParameter(f"applies to {owners} only, not {kind!r}",
                                      param_hint=flag)
-        if offered[kw].kind == "range" and not value[0] < value[1]:
+        opt = offered[kw]
+        for v in (value if opt.kind == "range" else () if opt.kind == "flag" else (value,)):
+            if _outside(opt, v):
+                raise click.BadParameter(f"must be {opt.allowed} for {kind}; got "
+                                         f"{_value_text(opt, v)}", param_hint=flag)
+        if opt.kind == "range" and not value[0] < value[1]:
             raise click.BadParameter(f"must be LOW HIGH with LOW < HIGH; got {value[0]:g} "
                                      f"{value[1]:g}", param_hint=flag)
     return given
 
 
 def _value_text(opt: FitOption, value) -> str:
-    """A value of the fit option as the command line writes it."""
-    if opt.kind == "range":
+    """A value of the fit option (or one end of a range) as the command line writes it."""
+    if opt.kind == "range" and not isinstance(value, (int, float)):
         return " ".join(f"{float(v):g}" for v in value)
+    if opt.kind == "range":
+        return f"{float(value):g}"
     return f"{value:g}" if opt.kind == "float" else str(value)
 
 
