@@ -45,6 +45,49 @@ def test_rate_segments_by_hand():
     assert len(rate_segments(more, 0, more.size, 0.2)) == 2
 
 
+def test_a_step_and_hold_record_has_one_rate(tmp_path, capsys):
+    """excite's step-and-hold record of seed 0 (20 levels held 0.2 s) has reversals 200 and
+    400 samples apart, numbers of holds, which were taken for two rates; its half-periods move
+    in one sample per step, so none has a rate and the record is one segment, ranked on its
+    holds."""
+    from hystcomp.datasets import load_csv
+
+    path = tmp_path / "steps.csv"
+    assert main(["excite", "--signal", "steps", "--sample-time", "1e-3", "--hold", "0.2",
+                 "--levels", "20", "--seed", "0", "-o", str(path)]) == 0
+    capsys.readouterr()
+    data = load_csv(path)
+    reversal = 0.2 * np.ptp(data.u)
+    assert rate_segments(data.u, 0, data.u.size, reversal) == [(0, 4000, np.inf)]
+    sel = select_family(data.u, data.y, candidates=("pi", "pi-creep"), sample_time=1e-3)
+    assert sel.settings["rates"] is None
+    assert sel.blocks[0][0] == 0 and sel.blocks[-1][1] == data.u.size   # holds scored too
+    # the generator's other seeds and level counts: one segment each
+    from hystcomp.experiments import step_hold_excitation
+    for seed in range(4):
+        for levels in (12, 40):
+            u = step_hold_excitation((0.0, 1.0), 1e-2, hold=1.0, levels=levels, seed=seed).values
+            assert len(rate_segments(u, 0, u.size, 0.2)) == 1, (seed, levels)
+
+
+def test_a_multirate_record_still_splits_and_holds_after_it_do_not_count():
+    from hystcomp.experiments import multirate_excitation, step_hold_excitation
+
+    u = multirate_excitation((0.0, 1.0), 1e-3, frequencies=(0.5, 2.0, 8.0), periods=6,
+                             full_periods=2, floor=0.1).values
+    # 6 periods at each rate: 12000, 3000 and 750 samples, half-periods of 1000, 250 and 62.5
+    segs = rate_segments(u, 0, u.size, 0.2)
+    assert segs == [(0, 12000, 1000.0), (12000, 15000, 250.0), (15000, 15750, 62.0)]
+    # steps and holds after the loops join the last segment, whose rate stays its loops'
+    steps = step_hold_excitation((0.0, 1.0), 1e-3, hold=0.2, levels=20, seed=0).values
+    both = np.r_[u, steps]
+    assert rate_segments(both, 0, both.size, 0.2) == [*segs[:2], (15000, both.size, 62.0)]
+    # a step is not a loop even when it is a fast sine's single sample apart: a square wave
+    square = np.sign(np.sin(2 * np.pi * np.r_[np.arange(2000) * 2e-3, np.arange(2000) * 1e-2]
+                            + 0.1))
+    assert rate_segments(square, 0, square.size, 0.2)[0][2] == np.inf
+
+
 @pytest.fixture(scope="module")
 def rates_record():
     u = _sines([1.0, 5.0, 20.0, 10.0])
@@ -112,17 +155,22 @@ def _creep_record():
 
 def test_holds_are_scored_and_creep_is_found_on_a_creeping_plant():
     # without the sample time two of the four blocks are holds, left out, and pi is picked
-    # (measured 1.494 %); with it every sample is in a scored block and pi-creep ranks first
-    # (measured 0.404 % against pi's 1.054 %)
+    # (measured 1.494 %); with it every sample is in a scored block (two, each moving block
+    # with the hold after it) and pi-creep ranks first (measured 0.943 % against pi's
+    # 1.389 %; on the block of the long holds 0.365 % against 1.179 %)
     ts, u, y = _creep_record()
     static = select_family(u, y, candidates=("pi", "mpi", "kp"))
     assert static.best == "pi" and len(static.settings["uninformative"]) == 2
     sel = select_family(u, y, candidates=("pi", "mpi", "kp", "pi-creep"), sample_time=ts)
     assert sel.settings["uninformative"] == []
+    # the holds after the loop have no rate: one segment (they were taken for a second rate)
+    assert sel.settings["rates"] is None
     assert sel.blocks[0][0] == 0 and sel.blocks[-1][1] == u.size
     assert sel.best == "pi-creep"
     scores = {row["name"]: row["inverse_nrmse_percent"] for row in sel.table}
-    assert scores["pi-creep"] < 0.6 * scores["pi"]
+    assert scores["pi-creep"] < 0.75 * scores["pi"]
+    on_holds = {row["name"]: row["blocks"][-1]["inverse"] for row in sel.table}
+    assert on_holds["pi-creep"] < 0.4 * on_holds["pi"]
 
 
 def test_a_hold_is_scored_with_the_block_before_it():

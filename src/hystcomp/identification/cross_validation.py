@@ -41,7 +41,8 @@ scores compare):
   block is scored together with the uninformative blocks that follow it (its hold) instead of
   leaving them out;
 * **several rates**: when the window holds loops at :data:`RATE_RATIO` or more apart
-  (:func:`rate_segments`: the half-periods between the input's reversals, grouped by rate),
+  (:func:`rate_segments`: the half-periods between the input's reversals, grouped by rate;
+  steps and holds have no rate),
   the blocks are these rate segments, and each is scored after a fit on the longer contiguous
   remainder that holds no segment at its rate, so the ranking is on rates the fit did not see.
 """
@@ -65,7 +66,7 @@ from .history import history_inverse_state, history_state, run_from
 from .selection import candidate_fits, check_candidates
 
 __all__ = ["MIN_BLOCK_RANGE", "MIN_BLOCK_SAMPLES", "PURPOSES", "RATE_RATIO", "MIN_RATE_HALVES",
-           "TIE", "FamilySelection", "block_scores", "family_size", "rank", "rate_segments",
+           "MIN_MOVING_FRACTION", "TIE", "FamilySelection", "block_scores", "family_size", "rank", "rate_segments",
            "select_family", "timed_families"]
 
 #: Smallest input range of an informative block, as a fraction of the window's input range.
@@ -78,6 +79,10 @@ PURPOSES = {"compensation": "inverse_nrmse_percent", "prediction": "forward_nrms
 RATE_RATIO = 2.0
 #: Fewest half-periods of a rate segment (a shorter run joins the segment before it).
 MIN_RATE_HALVES = 4
+#: A half-period is a loop's (it has a rate) when the samples that carry half of its travel
+#: are at least this fraction of it: 1/3 for a sine, 1/2 for a triangle, one sample per step
+#: for a step-and-hold input, which has no rate.
+MIN_MOVING_FRACTION = 0.1
 
 
 def timed_families() -> list[str]:
@@ -108,6 +113,19 @@ def _turning_points(x: np.ndarray, reversal: float) -> list[int]:
     return points
 
 
+def _moving(x: np.ndarray, points: list[int]) -> np.ndarray:
+    """Per half-period between consecutive ``points``: whether it is a loop's (it moves over
+    :data:`MIN_MOVING_FRACTION` or more of its samples, counted as the fewest samples whose
+    steps carry half of its travel) rather than steps and holds."""
+    steps = np.abs(np.diff(x))
+    out = np.empty(max(len(points) - 1, 0), dtype=bool)
+    for j, (a, b) in enumerate(zip(points[:-1], points[1:])):
+        d = np.sort(steps[a:b])[::-1]
+        carry = int(np.searchsorted(np.cumsum(d), 0.5 * d.sum())) + 1
+        out[j] = carry >= MIN_MOVING_FRACTION * (b - a)
+    return out
+
+
 def _apart(a: np.ndarray, b: np.ndarray) -> bool:
     """Whether two runs of half-periods are at rates :data:`RATE_RATIO` or more apart."""
     ratio = float(np.median(a)) / float(np.median(b))
@@ -118,12 +136,16 @@ def rate_segments(u, start: int, stop: int, reversal: float) -> list[tuple[int, 
     """Contiguous segments of ``start <= k < stop`` at one rate, as ``(a, b, half_period)``.
 
     The input's turning points (extremes after which it moves back by ``reversal`` or more)
-    cut it into half-periods; consecutive half-periods within :data:`RATE_RATIO` of the median
-    of the current segment's stay in it, a run of fewer than :data:`MIN_RATE_HALVES` joins the
-    segment before it, and so does a run whose median is within :data:`RATE_RATIO` of it. A
-    segment starts at the turning point where its rate begins (the first at ``start``, the
-    last ending at ``stop``); ``half_period`` is its median half-period in samples. One
-    segment when the rate does not change (or there are too few reversals).
+    cut it into half-periods. Only a loop's half-period has a rate: one whose steps carry half
+    of its travel in fewer than :data:`MIN_MOVING_FRACTION` of its samples is steps and holds
+    (a step-and-hold record, whose times between reversals are numbers of holds), and joins
+    the segment it is in without counting. Consecutive loop half-periods within
+    :data:`RATE_RATIO` of the median of the current segment's stay in it; a run of fewer
+    than :data:`MIN_RATE_HALVES` loop half-periods joins the segment before it, and so does a
+    run whose median is within :data:`RATE_RATIO` of it. A segment starts at the turning
+    point where its rate begins (the first at ``start``, the last ending at ``stop``);
+    ``half_period`` is the median of its loop half-periods in samples (inf: none). One
+    segment when the rate does not change (or there are too few reversals, or no loops).
 
     Examples
     --------
@@ -135,14 +157,17 @@ def rate_segments(u, start: int, stop: int, reversal: float) -> list[tuple[int, 
     x = np.asarray(u, dtype=np.float64)[start:stop]
     points = _turning_points(x, reversal)
     halves = np.diff(points)
+    loop = _moving(x, points)
     groups: list[list[int]] = []   # indices into halves
     for j, h in enumerate(halves):
-        if groups:
-            median = float(np.median(halves[groups[-1]]))
-            if 1.0 / RATE_RATIO < h / median < RATE_RATIO:
-                groups[-1].append(j)
-                continue
-        groups.append([j])
+        rated = [i for i in groups[-1] if loop[i]] if groups else []
+        if groups and (not loop[j] or not rated
+                       or 1.0 / RATE_RATIO < h / float(np.median(halves[rated])) < RATE_RATIO):
+            groups[-1].append(j)
+        else:
+            groups.append([j])
+    # a segment is its loops: it starts at its first one, and holds only join the one before
+    groups = [kept for g in groups if (kept := [i for i in g if loop[i]])]
     merged: list[list[int]] = []
     for g in groups:   # short runs join the segment before; then neighbours at one rate merge
         if merged and (len(g) < MIN_RATE_HALVES or len(merged[-1]) < MIN_RATE_HALVES
@@ -150,11 +175,14 @@ def rate_segments(u, start: int, stop: int, reversal: float) -> list[tuple[int, 
             merged[-1].extend(g)
         else:
             merged.append(list(g))
+    rated = halves[loop]
     if len(merged) < 2:
-        return [(start, stop, float(np.median(halves)) if halves.size else math.inf)]
+        return [(start, stop, float(np.median(rated)) if rated.size else math.inf)]
     edges = [start] + [start + points[g[0]] for g in merged[1:]] + [stop]
     return [(int(a), int(b), float(np.median(halves[g])))
             for a, b, g in zip(edges[:-1], edges[1:], merged)]
+
+
 #: Relative margin within which two families' ranking scores are a tie (:func:`rank`).
 TIE = 0.1
 
