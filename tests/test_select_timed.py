@@ -102,6 +102,7 @@ def test_several_rates_are_scored_after_fits_that_did_not_see_them(rates_record)
     sel = select_family(u, y, sample_time=TS)
     segs = sel.settings["rates"]
     assert [round(h) for *_, h in segs] == [500, 100, 25, 50]
+    assert sel.settings["stride"] == 1       # 25 samples a half-period at 20 Hz: not strided
     assert sel.blocks == [(a, b) for a, b, _ in segs]
     for row in sel.table:
         for blk in row["blocks"]:
@@ -164,13 +165,46 @@ def test_holds_are_scored_and_creep_is_found_on_a_creeping_plant():
     sel = select_family(u, y, candidates=("pi", "mpi", "kp", "pi-creep"), sample_time=ts)
     assert sel.settings["uninformative"] == []
     # the holds after the loop have no rate: one segment (they were taken for a second rate)
-    assert sel.settings["rates"] is None
+    assert sel.settings["rates"] is None and sel.settings["stride"] == 1
     assert sel.blocks[0][0] == 0 and sel.blocks[-1][1] == u.size
     assert sel.best == "pi-creep"
     scores = {row["name"]: row["inverse_nrmse_percent"] for row in sel.table}
     assert scores["pi-creep"] < 0.75 * scores["pi"]
     on_holds = {row["name"]: row["blocks"][-1]["inverse"] for row in sel.table}
     assert on_holds["pi-creep"] < 0.4 * on_holds["pi"]
+
+
+def _finer(x: np.ndarray, factor: int) -> np.ndarray:
+    """``x`` linearly interpolated at ``factor`` samples per sample."""
+    return np.interp(np.arange(factor * x.size) / factor, np.arange(x.size), x)
+
+
+def test_an_over_sampled_record_is_ranked_on_every_stride_th_sample():
+    """Loops at 2 and 20 Hz of the rates plant interpolated to 8 samples a sample
+    (half-periods of 2000 and 200 samples) are ranked at stride 2 (100 samples in the 20 Hz
+    half-period): the table is bitwise that of the record at 4 samples a sample, which is
+    its every second sample, with the blocks in samples of the finer record; the winner is
+    refitted on the finer one, at its sample time."""
+    u = _sines([2.0, 20.0])
+    y = _filtered_plant(u) + SIGMA * np.random.default_rng(5).standard_normal(u.size)
+    names = ("pi", "rate-pi-lp")
+    fine = select_family(_finer(u, 8), _finer(y, 8), candidates=names, sample_time=TS / 8)
+    half = select_family(_finer(u, 4), _finer(y, 4), candidates=names, sample_time=TS / 4)
+    assert fine.settings["stride"] == 2 and half.settings["stride"] == 1
+    # the 20 Hz segment starts at its first maximum, 12.5 ms after 1.5 s (the half-period
+    # before it, from the 2 Hz minimum at 1.375 s, is within 2x of 2 Hz's)
+    assert fine.blocks == [(2 * a, 2 * b) for a, b in half.blocks] == [(0, 12096),
+                                                                       (12096, 13200)]
+    assert fine.settings["rates"] == [[2 * a, 2 * b, 2 * h] for a, b, h in
+                                      half.settings["rates"]]
+    for f, h in zip(fine.table, half.table):
+        assert f["name"] == h["name"]
+        assert f["inverse_nrmse_percent"] == h["inverse_nrmse_percent"]
+        assert f["forward_nrmse_percent"] == h["forward_nrmse_percent"]
+        assert [b["train"] for b in f["blocks"]] == [[2 * k for k in b["train"]]
+                                                     for b in h["blocks"]]
+    assert fine.best == half.best
+    assert fine.model.sample_time == TS / 8 and fine.model != half.model
 
 
 def test_a_hold_is_scored_with_the_block_before_it():

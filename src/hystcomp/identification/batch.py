@@ -69,7 +69,11 @@ def reduce_batch(Phi: np.ndarray, y: np.ndarray, weights: np.ndarray, lam: float
         aug[:-n, n] = scales * y
         aug[-n:, :n] = np.diag(np.full(n, prior))
         aug[-n:, n] = prior * theta0
-        rr = sla.qr(aug, mode="r", overwrite_a=True, check_finite=False)[0]
+        # One BLAS thread, as for potrf below: OpenBLAS's threaded geqrf of a tall (N, 21)
+        # system is 3-7x slower than one thread when the cores are shared (N = 15,000 to
+        # 100,000 on 2 cores at load 5)
+        with threadpool_limits(1, user_api="blas"):
+            rr = sla.qr(aug, mode="r", overwrite_a=True, check_finite=False)[0]
         return np.triu(rr[:n, :n]), rr[:n, n].copy()
     gram, h = _normal_equations(Phi, y, scales, prior, theta0)
     # One BLAS thread for the factorisation: it is a tenth of the syrk's flops, and OpenBLAS's

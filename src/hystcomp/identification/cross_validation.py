@@ -44,7 +44,13 @@ scores compare):
   (:func:`rate_segments`: the half-periods between the input's reversals, grouped by rate;
   steps and holds have no rate),
   the blocks are these rate segments, and each is scored after a fit on the longer contiguous
-  remainder that holds no segment at its rate, so the ranking is on rates the fit did not see.
+  remainder that holds no segment at its rate, so the ranking is on rates the fit did not see;
+* **over-sampled records**: a ranking needs loops, not samples, so a record with more than
+  :data:`SCORING_HALF_PERIOD` samples in a half-period of its fastest loop is ranked on every
+  ``stride``-th sample (at ``stride`` times its sample time), the largest stride that keeps
+  that many; the winner is refitted on every sample of the window. The table, the blocks and
+  the rate segments are given in samples of the record (multiples of the stride, the last
+  block ending at ``stop``).
 """
 
 from __future__ import annotations
@@ -66,8 +72,9 @@ from .history import history_inverse_state, history_state, run_from
 from .selection import candidate_fits, check_candidates
 
 __all__ = ["MIN_BLOCK_RANGE", "MIN_BLOCK_SAMPLES", "PURPOSES", "RATE_RATIO", "MIN_RATE_HALVES",
-           "MIN_MOVING_FRACTION", "TIE", "FamilySelection", "block_scores", "family_size", "rank", "rate_segments",
-           "select_family", "timed_families"]
+           "MIN_MOVING_FRACTION", "SCORING_HALF_PERIOD", "TIE", "FamilySelection",
+           "block_scores", "family_size", "rank", "rate_segments", "select_family",
+           "timed_families"]
 
 #: Smallest input range of an informative block, as a fraction of the window's input range.
 MIN_BLOCK_RANGE = 0.2
@@ -79,6 +86,9 @@ PURPOSES = {"compensation": "inverse_nrmse_percent", "prediction": "forward_nrms
 RATE_RATIO = 2.0
 #: Fewest half-periods of a rate segment (a shorter run joins the segment before it).
 MIN_RATE_HALVES = 4
+#: Fewest samples of the fastest loop's half-period that the timed ranking keeps: a record
+#: sampled finer is fitted and scored on every ``stride``-th sample (:func:`select_family`).
+SCORING_HALF_PERIOD = 100
 #: A half-period is a loop's (it has a rate) when the samples that carry half of its travel
 #: are at least this fraction of it: 1/3 for a sine, 1/2 for a triangle, one sample per step
 #: for a step-and-hold input, which has no rate.
@@ -260,8 +270,9 @@ class FamilySelection:
     settings : dict
         ``purpose``, ``candidates``, ``n_blocks``, ``start``, ``stop``, ``warmup``,
         ``options``,
-        ``uninformative`` (the blocks left out), ``sample_time`` and ``rates`` (the rate
-        segments ``[start, stop, half_period]`` when the window has several, else None).
+        ``uninformative`` (the blocks left out), ``sample_time``, ``stride`` (the ranking's,
+        module docstring) and ``rates`` (the rate segments ``[start, stop, half_period]``
+        when the window has several, else None).
     """
 
     best: str
@@ -328,6 +339,14 @@ def block_scores(model, u: np.ndarray, y: np.ndarray, a: int, b: int,
         return forward, math.inf
     command = np.clip(command, *u_range)
     return forward, _nrmse(command[a:b], u[a:b], u_range[1] - u_range[0])
+
+
+def _stride(segments: list[tuple[int, int, float]]) -> int:
+    """The stride of the timed ranking over the rate segments of a record: the largest that
+    keeps :data:`SCORING_HALF_PERIOD` samples in a half-period of its fastest loop (1: no
+    segments or no loops)."""
+    fastest = min((h for *_, h in segments), default=math.inf)
+    return max(1, int(fastest // SCORING_HALF_PERIOD)) if math.isfinite(fastest) else 1
 
 
 def _unseen_rate_window(segments: list[tuple[int, int, float]], i: int, low: int,
@@ -419,6 +438,16 @@ def select_family(u, y, *, purpose: str = "compensation",
     if not (u_range[1] > u_range[0] and y_range[1] > y_range[0]):
         raise ValidationError(f"u and y of {owner} must not be constant over the window "
                               f"[{kb}, {k1})")
+    reversal = MIN_BLOCK_RANGE * (u_range[1] - u_range[0])
+    segments = [] if ts is None else rate_segments(us, kb, k1, reversal)
+    stride = _stride(segments)
+    window = (us, ys, ts, k0, k1, w)   # the refit's: the whole record
+    if stride > 1:   # over-sampled: the blocks are fitted and scored on every stride-th sample
+        us, ys, ts = us[::stride], ys[::stride], ts * stride
+        k0, k1, kb = (-(-k // stride) for k in (k0, k1, kb))
+        u_range = (float(us[kb:k1].min()), float(us[kb:k1].max()))
+        y_range = (float(ys[kb:k1].min()), float(ys[kb:k1].max()))
+        segments = rate_segments(us, kb, k1, reversal)
     edges = np.linspace(kb, k1, nb + 1).round().astype(int)
     all_blocks = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
     moving = [np.ptp(us[a:b]) >= MIN_BLOCK_RANGE * (u_range[1] - u_range[0])
@@ -429,9 +458,7 @@ def select_family(u, y, *, purpose: str = "compensation",
                               f"moves over less than {MIN_BLOCK_RANGE:.0%} of its range in "
                               f"each of {all_blocks}")
     trains: dict[tuple[int, int], tuple[int, int]] = {}
-    segments = []
     if ts is not None:
-        segments = rate_segments(us, kb, k1, MIN_BLOCK_RANGE * (u_range[1] - u_range[0]))
         if len(segments) > 1:   # several rates: score each segment, fit on other rates
             all_blocks = [(a, b) for a, b, _ in segments]
             moving = [np.ptp(us[a:b]) >= MIN_BLOCK_RANGE * (u_range[1] - u_range[0])
@@ -443,7 +470,9 @@ def select_family(u, y, *, purpose: str = "compensation",
             ends = [a for a, _ in blocks[1:]] + [k1]
             blocks = [(a, end) for (a, _), end in zip(blocks, ends)]
 
-    def fit(name: str, a: int, b: int, check: bool, warm: int | None) -> FitResult:
+    def fit(name: str, a: int, b: int, check: bool, warm: int | None,
+            record: tuple = (us, ys, ts)) -> FitResult:
+        us, ys, ts = record
         kw = opts.get(name) or family_size(name, b - a - (warm or 0))
         extra = {}
         if name in timed:
@@ -493,17 +522,29 @@ def select_family(u, y, *, purpose: str = "compensation",
                       "blocks": rows})
     key = PURPOSES[purpose]
     table = rank(table, purpose)
+    uninformative = [blk for blk in all_blocks   # scored in no block
+                     if not any(a <= blk[0] and blk[1] <= b for a, b in blocks)]
+    us, ys, ts, k0, k1, w = window
+
+    def at(k: int) -> int:   # a sample of the strided record in the whole record
+        return min(k * stride, k1)
+
+    for row in table:
+        for blk in row["blocks"]:
+            blk.update(start=at(blk["start"]), stop=at(blk["stop"]),
+                       train=[at(k) for k in blk["train"]])
+    blocks = [(at(a), at(b)) for a, b in blocks]
     settings = {"purpose": purpose, "candidates": names, "n_blocks": nb, "start": k0,
-                "stop": k1, "warmup": w, "options": opts, "sample_time": ts,
-                "rates": [[a, b, h] for a, b, h in segments] if len(segments) > 1 else None,
-                "uninformative": [list(blk) for blk in all_blocks   # scored in no block
-                                  if not any(a <= blk[0] and blk[1] <= b for a, b in blocks)]}
+                "stop": k1, "warmup": w, "options": opts, "sample_time": ts, "stride": stride,
+                "rates": ([[at(a), at(b), h * stride] for a, b, h in segments]
+                          if len(segments) > 1 else None),
+                "uninformative": [[at(a), at(b)] for a, b in uninformative]}
     failures = []
     for row in table:
         if not math.isfinite(row[key]):
             break
         try:
-            result = fit(row["name"], k0, k1, check=True, warm=w)
+            result = fit(row["name"], k0, k1, check=True, warm=w, record=(us, ys, ts))
         except (FitRejectedError, ValidationError) as exc:
             row["refused"] = f"refit on the window: {exc}"
             failures.append(str(exc))
