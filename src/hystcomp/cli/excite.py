@@ -1,4 +1,5 @@
-"""``hystcomp excite``: run an identification experiment on a built-in plant, write the record."""
+"""``hystcomp excite``: run an identification experiment on a built-in plant or a model file,
+write the record."""
 
 from __future__ import annotations
 
@@ -46,6 +47,37 @@ class Frequencies(click.ParamType):
         return tuple(finite.convert(p, param, ctx) for p in parts)
 
 
+def _model_plant(path: str, sample_time: float | None, seed):
+    """The forward model of the file ``path`` as a noise-free plant
+    (:class:`~hystcomp.plants.PIPlant`, the model's own kernel) behind the input range it
+    was identified on (the provenance's ``input_range``), at the model's sample time or
+    ``--sample-time`` (which must agree with a timed model's), else the default actuator's."""
+    from .._validation import agreed_sample_time
+    from ..errors import ConfigError
+    from ..model_io import load_model, read_provenance
+    from ..plants import DEFAULT_SAMPLE_TIME, PIPlant
+    from ._loop import _recorded_range, _role
+
+    model = load_model(path)
+    provenance = read_provenance(path)
+    if _role(model, provenance) != "forward":
+        raise ConfigError(f"--plant-model {path} holds an inverse model (y -> u); excite "
+                          f"drives a forward model (u -> y)")
+    if not callable(getattr(model, "kernel", None)):
+        raise ConfigError(f"--plant-model {path}: a {type(model).__name__} has no compiled "
+                          f"kernel to run as a plant")
+    input_range = _recorded_range(provenance, "input_range")
+    if input_range is None:
+        raise ConfigError(f"--plant-model {path} records no input range, which the "
+                          f"excitation spans (hystcomp identify writes the range it was "
+                          f"fitted on)")
+    given = [("--sample-time", sample_time),
+             ("the sample time of the --plant-model file", getattr(model, "sample_time", None))]
+    ts = (DEFAULT_SAMPLE_TIME if all(v is None for _, v in given)
+          else agreed_sample_time(given, "hystcomp excite"))
+    return PIPlant(model, input_range, seed=seed, sample_time=ts)
+
+
 def _refuse_foreign(ctx: click.Context, signal: str) -> None:
     """Exit 2 on an option given explicitly that ``--signal`` does not use."""
     used = _OPTIONS[signal]
@@ -56,9 +88,16 @@ def _refuse_foreign(ctx: click.Context, signal: str) -> None:
                                    f"--signal {signal}")
 
 
-@click.command(short_help="Record an identification experiment on a built-in plant.")
+@click.command(short_help="Record an identification experiment on a built-in plant or a "
+                          "model file.")
 @click.option("--plant", "plant_name", type=click.Choice(_EXCITABLE), default="msma",
               show_default=True, help="Built-in plant to excite.")
+@click.option("--plant-model", "plant_model", type=click.Path(exists=True, dir_okay=False),
+              default=None,
+              help="A forward model file (hystcomp identify) to excite instead of --plant: "
+                   "noise-free, over the input range it was identified on, at its sample "
+                   "time [default for a rate-independent model: --sample-time, else the MSMA "
+                   "actuator's].")
 @out_option("out_path", folder=False, required=True,
             help="CSV file to write: t [s], u [input unit], y [output unit].")
 @click.option("--signal", type=click.Choice(tuple(SIGNALS)), default="loops", show_default=True,
@@ -86,9 +125,10 @@ def _refuse_foreign(ctx: click.Context, signal: str) -> None:
               help="Seed of the plant's sensor noise, and of the levels of steps.")
 @force_option
 @click.pass_context
-def excite(ctx, plant_name, out_path, signal, frequency, frequencies, periods, floor, hold,
-           levels, sample_time, seed, force) -> None:
-    """Record an identification experiment on a built-in plant (input/output CSV for identify).
+def excite(ctx, plant_name, plant_model, out_path, signal, frequency, frequencies, periods,
+           floor, hold, levels, sample_time, seed, force) -> None:
+    """Record an identification experiment on a built-in plant or a model file's forward
+    model (input/output CSV for identify).
 
     The default input (--signal loops) sweeps the plant's whole input range with nested minor
     loops (hystcomp.experiments.identification_excitation); steps holds random levels and
@@ -104,7 +144,12 @@ def excite(ctx, plant_name, out_path, signal, frequency, frequencies, periods, f
                                multirate_loop_widths, record, step_hold_excitation)
 
     _refuse_foreign(ctx, signal)
-    plant = PLANTS[plant_name].build(sample_time, seed, None, True)
+    if plant_model is None:
+        plant = PLANTS[plant_name].build(sample_time, seed, None, True)
+    elif ctx.get_parameter_source("plant_name").name != "DEFAULT":
+        raise click.UsageError("give --plant or --plant-model, not both")
+    else:
+        plant, plant_name = _model_plant(plant_model, sample_time, seed), plant_model
     ts = plant.sample_time
     if signal == "steps" and hold < ts * (1.0 - HOLD_ROUND_OFF):
         raise click.BadParameter(f"must be at least the sample time, {ts:g} s; got {hold:g}",
