@@ -88,8 +88,7 @@ def _refuse_foreign(ctx: click.Context, signal: str) -> None:
                                    f"--signal {signal}")
 
 
-@click.command(short_help="Record an identification experiment on a built-in plant or a "
-                          "model file.")
+@click.command(short_help="Record an identification experiment on a plant or model file.")
 @click.option("--plant", "plant_name", type=click.Choice(_EXCITABLE), default="msma",
               show_default=True, help="Built-in plant to excite.")
 @click.option("--plant-model", "plant_model", type=click.Path(exists=True, dir_okay=False),
