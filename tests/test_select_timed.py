@@ -45,6 +45,49 @@ def test_rate_segments_by_hand():
     assert len(rate_segments(more, 0, more.size, 0.2)) == 2
 
 
+def test_a_step_and_hold_record_has_one_rate(tmp_path, capsys):
+    """excite's step-and-hold record of seed 0 (20 levels held 0.2 s) has reversals 200 and
+    400 samples apart, numbers of holds, which were taken for two rates; its half-periods move
+    in one sample per step, so none has a rate and the record is one segment, ranked on its
+    holds."""
+    from hystcomp.datasets import load_csv
+
+    path = tmp_path / "steps.csv"
+    assert main(["excite", "--signal", "steps", "--sample-time", "1e-3", "--hold", "0.2",
+                 "--levels", "20", "--seed", "0", "-o", str(path)]) == 0
+    capsys.readouterr()
+    data = load_csv(path)
+    reversal = 0.2 * np.ptp(data.u)
+    assert rate_segments(data.u, 0, data.u.size, reversal) == [(0, 4000, np.inf)]
+    sel = select_family(data.u, data.y, candidates=("pi", "pi-creep"), sample_time=1e-3)
+    assert sel.settings["rates"] is None
+    assert sel.blocks[0][0] == 0 and sel.blocks[-1][1] == data.u.size   # holds scored too
+    # the generator's other seeds and level counts: one segment each
+    from hystcomp.experiments import step_hold_excitation
+    for seed in range(4):
+        for levels in (12, 40):
+            u = step_hold_excitation((0.0, 1.0), 1e-2, hold=1.0, levels=levels, seed=seed).values
+            assert len(rate_segments(u, 0, u.size, 0.2)) == 1, (seed, levels)
+
+
+def test_a_multirate_record_still_splits_and_holds_after_it_do_not_count():
+    from hystcomp.experiments import multirate_excitation, step_hold_excitation
+
+    u = multirate_excitation((0.0, 1.0), 1e-3, frequencies=(0.5, 2.0, 8.0), periods=6,
+                             full_periods=2, floor=0.1).values
+    # 6 periods at each rate: 12000, 3000 and 750 samples, half-periods of 1000, 250 and 62.5
+    segs = rate_segments(u, 0, u.size, 0.2)
+    assert segs == [(0, 12000, 1000.0), (12000, 15000, 250.0), (15000, 15750, 62.0)]
+    # steps and holds after the loops join the last segment, whose rate stays its loops'
+    steps = step_hold_excitation((0.0, 1.0), 1e-3, hold=0.2, levels=20, seed=0).values
+    both = np.r_[u, steps]
+    assert rate_segments(both, 0, both.size, 0.2) == [*segs[:2], (15000, both.size, 62.0)]
+    # a step is not a loop even when it is a fast sine's single sample apart: a square wave
+    square = np.sign(np.sin(2 * np.pi * np.r_[np.arange(2000) * 2e-3, np.arange(2000) * 1e-2]
+                            + 0.1))
+    assert rate_segments(square, 0, square.size, 0.2)[0][2] == np.inf
+
+
 @pytest.fixture(scope="module")
 def rates_record():
     u = _sines([1.0, 5.0, 20.0, 10.0])
@@ -59,6 +102,7 @@ def test_several_rates_are_scored_after_fits_that_did_not_see_them(rates_record)
     sel = select_family(u, y, sample_time=TS)
     segs = sel.settings["rates"]
     assert [round(h) for *_, h in segs] == [500, 100, 25, 50]
+    assert sel.settings["stride"] == 1       # 25 samples a half-period at 20 Hz: not strided
     assert sel.blocks == [(a, b) for a, b, _ in segs]
     for row in sel.table:
         for blk in row["blocks"]:
@@ -112,17 +156,55 @@ def _creep_record():
 
 def test_holds_are_scored_and_creep_is_found_on_a_creeping_plant():
     # without the sample time two of the four blocks are holds, left out, and pi is picked
-    # (measured 1.494 %); with it every sample is in a scored block and pi-creep ranks first
-    # (measured 0.404 % against pi's 1.054 %)
+    # (measured 1.494 %); with it every sample is in a scored block (two, each moving block
+    # with the hold after it) and pi-creep ranks first (measured 0.943 % against pi's
+    # 1.389 %; on the block of the long holds 0.365 % against 1.179 %)
     ts, u, y = _creep_record()
     static = select_family(u, y, candidates=("pi", "mpi", "kp"))
     assert static.best == "pi" and len(static.settings["uninformative"]) == 2
     sel = select_family(u, y, candidates=("pi", "mpi", "kp", "pi-creep"), sample_time=ts)
     assert sel.settings["uninformative"] == []
+    # the holds after the loop have no rate: one segment (they were taken for a second rate)
+    assert sel.settings["rates"] is None and sel.settings["stride"] == 1
     assert sel.blocks[0][0] == 0 and sel.blocks[-1][1] == u.size
     assert sel.best == "pi-creep"
     scores = {row["name"]: row["inverse_nrmse_percent"] for row in sel.table}
-    assert scores["pi-creep"] < 0.6 * scores["pi"]
+    assert scores["pi-creep"] < 0.75 * scores["pi"]
+    on_holds = {row["name"]: row["blocks"][-1]["inverse"] for row in sel.table}
+    assert on_holds["pi-creep"] < 0.4 * on_holds["pi"]
+
+
+def _finer(x: np.ndarray, factor: int) -> np.ndarray:
+    """``x`` linearly interpolated at ``factor`` samples per sample."""
+    return np.interp(np.arange(factor * x.size) / factor, np.arange(x.size), x)
+
+
+def test_an_over_sampled_record_is_ranked_on_every_stride_th_sample():
+    """Loops at 2 and 20 Hz of the rates plant interpolated to 8 samples a sample
+    (half-periods of 2000 and 200 samples) are ranked at stride 2 (100 samples in the 20 Hz
+    half-period): the table is bitwise that of the record at 4 samples a sample, which is
+    its every second sample, with the blocks in samples of the finer record; the winner is
+    refitted on the finer one, at its sample time."""
+    u = _sines([2.0, 20.0])
+    y = _filtered_plant(u) + SIGMA * np.random.default_rng(5).standard_normal(u.size)
+    names = ("pi", "rate-pi-lp")
+    fine = select_family(_finer(u, 8), _finer(y, 8), candidates=names, sample_time=TS / 8)
+    half = select_family(_finer(u, 4), _finer(y, 4), candidates=names, sample_time=TS / 4)
+    assert fine.settings["stride"] == 2 and half.settings["stride"] == 1
+    # the 20 Hz segment starts at its first maximum, 12.5 ms after 1.5 s (the half-period
+    # before it, from the 2 Hz minimum at 1.375 s, is within 2x of 2 Hz's)
+    assert fine.blocks == [(2 * a, 2 * b) for a, b in half.blocks] == [(0, 12096),
+                                                                       (12096, 13200)]
+    assert fine.settings["rates"] == [[2 * a, 2 * b, 2 * h] for a, b, h in
+                                      half.settings["rates"]]
+    for f, h in zip(fine.table, half.table):
+        assert f["name"] == h["name"]
+        assert f["inverse_nrmse_percent"] == h["inverse_nrmse_percent"]
+        assert f["forward_nrmse_percent"] == h["forward_nrmse_percent"]
+        assert [b["train"] for b in f["blocks"]] == [[2 * k for k in b["train"]]
+                                                     for b in h["blocks"]]
+    assert fine.best == half.best
+    assert fine.model.sample_time == TS / 8 and fine.model != half.model
 
 
 def test_a_hold_is_scored_with_the_block_before_it():

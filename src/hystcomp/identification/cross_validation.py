@@ -41,9 +41,16 @@ scores compare):
   block is scored together with the uninformative blocks that follow it (its hold) instead of
   leaving them out;
 * **several rates**: when the window holds loops at :data:`RATE_RATIO` or more apart
-  (:func:`rate_segments`: the half-periods between the input's reversals, grouped by rate),
+  (:func:`rate_segments`: the half-periods between the input's reversals, grouped by rate;
+  steps and holds have no rate),
   the blocks are these rate segments, and each is scored after a fit on the longer contiguous
-  remainder that holds no segment at its rate, so the ranking is on rates the fit did not see.
+  remainder that holds no segment at its rate, so the ranking is on rates the fit did not see;
+* **over-sampled records**: a ranking needs loops, not samples, so a record with more than
+  :data:`SCORING_HALF_PERIOD` samples in a half-period of its fastest loop is ranked on every
+  ``stride``-th sample (at ``stride`` times its sample time), the largest stride that keeps
+  that many; the winner is refitted on every sample of the window. The table, the blocks and
+  the rate segments are given in samples of the record (multiples of the stride, the last
+  block ending at ``stop``).
 """
 
 from __future__ import annotations
@@ -65,8 +72,9 @@ from .history import history_inverse_state, history_state, run_from
 from .selection import candidate_fits, check_candidates
 
 __all__ = ["MIN_BLOCK_RANGE", "MIN_BLOCK_SAMPLES", "PURPOSES", "RATE_RATIO", "MIN_RATE_HALVES",
-           "TIE", "FamilySelection", "block_scores", "family_size", "rank", "rate_segments",
-           "select_family", "timed_families"]
+           "MIN_MOVING_FRACTION", "SCORING_HALF_PERIOD", "TIE", "FamilySelection",
+           "block_scores", "family_size", "rank", "rate_segments", "select_family",
+           "timed_families"]
 
 #: Smallest input range of an informative block, as a fraction of the window's input range.
 MIN_BLOCK_RANGE = 0.2
@@ -78,6 +86,13 @@ PURPOSES = {"compensation": "inverse_nrmse_percent", "prediction": "forward_nrms
 RATE_RATIO = 2.0
 #: Fewest half-periods of a rate segment (a shorter run joins the segment before it).
 MIN_RATE_HALVES = 4
+#: Fewest samples of the fastest loop's half-period that the timed ranking keeps: a record
+#: sampled finer is fitted and scored on every ``stride``-th sample (:func:`select_family`).
+SCORING_HALF_PERIOD = 100
+#: A half-period is a loop's (it has a rate) when the samples that carry half of its travel
+#: are at least this fraction of it: 1/3 for a sine, 1/2 for a triangle, one sample per step
+#: for a step-and-hold input, which has no rate.
+MIN_MOVING_FRACTION = 0.1
 
 
 def timed_families() -> list[str]:
@@ -108,6 +123,19 @@ def _turning_points(x: np.ndarray, reversal: float) -> list[int]:
     return points
 
 
+def _moving(x: np.ndarray, points: list[int]) -> np.ndarray:
+    """Per half-period between consecutive ``points``: whether it is a loop's (it moves over
+    :data:`MIN_MOVING_FRACTION` or more of its samples, counted as the fewest samples whose
+    steps carry half of its travel) rather than steps and holds."""
+    steps = np.abs(np.diff(x))
+    out = np.empty(max(len(points) - 1, 0), dtype=bool)
+    for j, (a, b) in enumerate(zip(points[:-1], points[1:])):
+        d = np.sort(steps[a:b])[::-1]
+        carry = int(np.searchsorted(np.cumsum(d), 0.5 * d.sum())) + 1
+        out[j] = carry >= MIN_MOVING_FRACTION * (b - a)
+    return out
+
+
 def _apart(a: np.ndarray, b: np.ndarray) -> bool:
     """Whether two runs of half-periods are at rates :data:`RATE_RATIO` or more apart."""
     ratio = float(np.median(a)) / float(np.median(b))
@@ -118,12 +146,16 @@ def rate_segments(u, start: int, stop: int, reversal: float) -> list[tuple[int, 
     """Contiguous segments of ``start <= k < stop`` at one rate, as ``(a, b, half_period)``.
 
     The input's turning points (extremes after which it moves back by ``reversal`` or more)
-    cut it into half-periods; consecutive half-periods within :data:`RATE_RATIO` of the median
-    of the current segment's stay in it, a run of fewer than :data:`MIN_RATE_HALVES` joins the
-    segment before it, and so does a run whose median is within :data:`RATE_RATIO` of it. A
-    segment starts at the turning point where its rate begins (the first at ``start``, the
-    last ending at ``stop``); ``half_period`` is its median half-period in samples. One
-    segment when the rate does not change (or there are too few reversals).
+    cut it into half-periods. Only a loop's half-period has a rate: one whose steps carry half
+    of its travel in fewer than :data:`MIN_MOVING_FRACTION` of its samples is steps and holds
+    (a step-and-hold record, whose times between reversals are numbers of holds), and joins
+    the segment it is in without counting. Consecutive loop half-periods within
+    :data:`RATE_RATIO` of the median of the current segment's stay in it; a run of fewer
+    than :data:`MIN_RATE_HALVES` loop half-periods joins the segment before it, and so does a
+    run whose median is within :data:`RATE_RATIO` of it. A segment starts at the turning
+    point where its rate begins (the first at ``start``, the last ending at ``stop``);
+    ``half_period`` is the median of its loop half-periods in samples (inf: none). One
+    segment when the rate does not change (or there are too few reversals, or no loops).
 
     Examples
     --------
@@ -135,14 +167,17 @@ def rate_segments(u, start: int, stop: int, reversal: float) -> list[tuple[int, 
     x = np.asarray(u, dtype=np.float64)[start:stop]
     points = _turning_points(x, reversal)
     halves = np.diff(points)
+    loop = _moving(x, points)
     groups: list[list[int]] = []   # indices into halves
     for j, h in enumerate(halves):
-        if groups:
-            median = float(np.median(halves[groups[-1]]))
-            if 1.0 / RATE_RATIO < h / median < RATE_RATIO:
-                groups[-1].append(j)
-                continue
-        groups.append([j])
+        rated = [i for i in groups[-1] if loop[i]] if groups else []
+        if groups and (not loop[j] or not rated
+                       or 1.0 / RATE_RATIO < h / float(np.median(halves[rated])) < RATE_RATIO):
+            groups[-1].append(j)
+        else:
+            groups.append([j])
+    # a segment is its loops: it starts at its first one, and holds only join the one before
+    groups = [kept for g in groups if (kept := [i for i in g if loop[i]])]
     merged: list[list[int]] = []
     for g in groups:   # short runs join the segment before; then neighbours at one rate merge
         if merged and (len(g) < MIN_RATE_HALVES or len(merged[-1]) < MIN_RATE_HALVES
@@ -150,11 +185,14 @@ def rate_segments(u, start: int, stop: int, reversal: float) -> list[tuple[int, 
             merged[-1].extend(g)
         else:
             merged.append(list(g))
+    rated = halves[loop]
     if len(merged) < 2:
-        return [(start, stop, float(np.median(halves)) if halves.size else math.inf)]
+        return [(start, stop, float(np.median(rated)) if rated.size else math.inf)]
     edges = [start] + [start + points[g[0]] for g in merged[1:]] + [stop]
     return [(int(a), int(b), float(np.median(halves[g])))
             for a, b, g in zip(edges[:-1], edges[1:], merged)]
+
+
 #: Relative margin within which two families' ranking scores are a tie (:func:`rank`).
 TIE = 0.1
 
@@ -232,8 +270,9 @@ class FamilySelection:
     settings : dict
         ``purpose``, ``candidates``, ``n_blocks``, ``start``, ``stop``, ``warmup``,
         ``options``,
-        ``uninformative`` (the blocks left out), ``sample_time`` and ``rates`` (the rate
-        segments ``[start, stop, half_period]`` when the window has several, else None).
+        ``uninformative`` (the blocks left out), ``sample_time``, ``stride`` (the ranking's,
+        module docstring) and ``rates`` (the rate segments ``[start, stop, half_period]``
+        when the window has several, else None).
     """
 
     best: str
@@ -300,6 +339,14 @@ def block_scores(model, u: np.ndarray, y: np.ndarray, a: int, b: int,
         return forward, math.inf
     command = np.clip(command, *u_range)
     return forward, _nrmse(command[a:b], u[a:b], u_range[1] - u_range[0])
+
+
+def _stride(segments: list[tuple[int, int, float]]) -> int:
+    """The stride of the timed ranking over the rate segments of a record: the largest that
+    keeps :data:`SCORING_HALF_PERIOD` samples in a half-period of its fastest loop (1: no
+    segments or no loops)."""
+    fastest = min((h for *_, h in segments), default=math.inf)
+    return max(1, int(fastest // SCORING_HALF_PERIOD)) if math.isfinite(fastest) else 1
 
 
 def _unseen_rate_window(segments: list[tuple[int, int, float]], i: int, low: int,
@@ -391,6 +438,16 @@ def select_family(u, y, *, purpose: str = "compensation",
     if not (u_range[1] > u_range[0] and y_range[1] > y_range[0]):
         raise ValidationError(f"u and y of {owner} must not be constant over the window "
                               f"[{kb}, {k1})")
+    reversal = MIN_BLOCK_RANGE * (u_range[1] - u_range[0])
+    segments = [] if ts is None else rate_segments(us, kb, k1, reversal)
+    stride = _stride(segments)
+    window = (us, ys, ts, k0, k1, w)   # the refit's: the whole record
+    if stride > 1:   # over-sampled: the blocks are fitted and scored on every stride-th sample
+        us, ys, ts = us[::stride], ys[::stride], ts * stride
+        k0, k1, kb = (-(-k // stride) for k in (k0, k1, kb))
+        u_range = (float(us[kb:k1].min()), float(us[kb:k1].max()))
+        y_range = (float(ys[kb:k1].min()), float(ys[kb:k1].max()))
+        segments = rate_segments(us, kb, k1, reversal)
     edges = np.linspace(kb, k1, nb + 1).round().astype(int)
     all_blocks = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
     moving = [np.ptp(us[a:b]) >= MIN_BLOCK_RANGE * (u_range[1] - u_range[0])
@@ -401,9 +458,7 @@ def select_family(u, y, *, purpose: str = "compensation",
                               f"moves over less than {MIN_BLOCK_RANGE:.0%} of its range in "
                               f"each of {all_blocks}")
     trains: dict[tuple[int, int], tuple[int, int]] = {}
-    segments = []
     if ts is not None:
-        segments = rate_segments(us, kb, k1, MIN_BLOCK_RANGE * (u_range[1] - u_range[0]))
         if len(segments) > 1:   # several rates: score each segment, fit on other rates
             all_blocks = [(a, b) for a, b, _ in segments]
             moving = [np.ptp(us[a:b]) >= MIN_BLOCK_RANGE * (u_range[1] - u_range[0])
@@ -415,7 +470,9 @@ def select_family(u, y, *, purpose: str = "compensation",
             ends = [a for a, _ in blocks[1:]] + [k1]
             blocks = [(a, end) for (a, _), end in zip(blocks, ends)]
 
-    def fit(name: str, a: int, b: int, check: bool, warm: int | None) -> FitResult:
+    def fit(name: str, a: int, b: int, check: bool, warm: int | None,
+            record: tuple = (us, ys, ts)) -> FitResult:
+        us, ys, ts = record
         kw = opts.get(name) or family_size(name, b - a - (warm or 0))
         extra = {}
         if name in timed:
@@ -465,17 +522,29 @@ def select_family(u, y, *, purpose: str = "compensation",
                       "blocks": rows})
     key = PURPOSES[purpose]
     table = rank(table, purpose)
+    uninformative = [blk for blk in all_blocks   # scored in no block
+                     if not any(a <= blk[0] and blk[1] <= b for a, b in blocks)]
+    us, ys, ts, k0, k1, w = window
+
+    def at(k: int) -> int:   # a sample of the strided record in the whole record
+        return min(k * stride, k1)
+
+    for row in table:
+        for blk in row["blocks"]:
+            blk.update(start=at(blk["start"]), stop=at(blk["stop"]),
+                       train=[at(k) for k in blk["train"]])
+    blocks = [(at(a), at(b)) for a, b in blocks]
     settings = {"purpose": purpose, "candidates": names, "n_blocks": nb, "start": k0,
-                "stop": k1, "warmup": w, "options": opts, "sample_time": ts,
-                "rates": [[a, b, h] for a, b, h in segments] if len(segments) > 1 else None,
-                "uninformative": [list(blk) for blk in all_blocks   # scored in no block
-                                  if not any(a <= blk[0] and blk[1] <= b for a, b in blocks)]}
+                "stop": k1, "warmup": w, "options": opts, "sample_time": ts, "stride": stride,
+                "rates": ([[at(a), at(b), h * stride] for a, b, h in segments]
+                          if len(segments) > 1 else None),
+                "uninformative": [[at(a), at(b)] for a, b in uninformative]}
     failures = []
     for row in table:
         if not math.isfinite(row[key]):
             break
         try:
-            result = fit(row["name"], k0, k1, check=True, warm=w)
+            result = fit(row["name"], k0, k1, check=True, warm=w, record=(us, ys, ts))
         except (FitRejectedError, ValidationError) as exc:
             row["refused"] = f"refit on the window: {exc}"
             failures.append(str(exc))
