@@ -241,7 +241,7 @@ def test_every_builtin_fit_option_is_its_fits_keyword_and_default():
             if opt.allowed:
                 assert f"allowed:{opt.allowed}".replace(" ", "") in "".join(help_text.split())
             offered += 1
-    assert offered == 9
+    assert offered == 11
 
 
 _GOOD = dict(name="pi-opt", role="forward", model="hystcomp.models.pi:PIModel",
