@@ -8,7 +8,9 @@ beside the plain PI and the noise floor; a Bouc-Wen loop behind a first-order la
 from __future__ import annotations
 
 import json
+import math
 import re
+import warnings
 
 import numpy as np
 import pytest
@@ -16,7 +18,7 @@ import pytest
 from hystcomp.cli.main import main
 from hystcomp.errors import FitRejectedError, InversionError, ValidationError
 from hystcomp.identification import fit_pi, fit_rate_pi
-from hystcomp.identification.rate_pi import rate_weight_bound
+from hystcomp.identification.rate_pi import rate_weight_bound, search_time_constant
 from hystcomp.model_io import load_model, read_provenance, save_model
 from hystcomp.model_registry import family
 from hystcomp.models import PIModel, RatePIInverse, RatePIModel
@@ -493,3 +495,28 @@ def test_cli_simulate_runs_at_the_models_sample_time(rates_csv, tmp_path, capsys
     assert main([*args, "--sample-time", "0.01", "--out", str(tmp_path / "sim2")]) == 2
     assert ("sample_time mismatch in hystcomp simulate: the sample time of the --model file is "
             "0.001 s but --sample-time is 0.01 s") in error_line(capsys)
+
+
+@pytest.mark.parametrize("refused_above", [None, 1.5e-3])
+def test_time_constant_search_finds_the_minimum_and_ranks_refused_fits_last(refused_above):
+    # cost (ln tau - ln 1.1e-3)^2 on a grid around it: the refinement finds 1.1e-3 to the
+    # tolerance; refused fits (cost inf) above 1.5e-3 inside the bracket [1e-4, 1e-2] rank last
+    # without NaN arithmetic in the bounded search (warnings are errors here)
+    def cost(tau):
+        if refused_above is not None and tau > refused_above:
+            return math.inf, None
+        return (100.0 if tau == 0 else (math.log(tau) - math.log(1.1e-3)) ** 2), tau
+
+    calls = []
+
+    def refine(tau, coarse):
+        calls.append(tau)
+        return cost(tau)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        best, tau = search_time_constant([0.0, 1e-4, 1e-3, 1e-2], cost, refine)
+    assert tau == pytest.approx(1.1e-3, rel=1e-3) and best < 1e-6
+    assert len(calls) == len(set(calls))            # refine once per time constant
+    if refused_above is not None:
+        assert any(t > refused_above for t in calls)  # the refused side was visited

@@ -71,12 +71,18 @@ def time_constant_grid(tau_range: tuple[float, float], sample_time: float) -> li
         np.geomspace(lo, tau_range[1], TIME_CONSTANT_GRID) if lo < tau_range[1] else [])
 
 
+#: The cost a refused time constant (cost ``inf``) takes inside the bounded search: it ranks
+#: last there without infinite arithmetic in Brent's parabolic steps (NaN warnings).
+REFUSED_COST = 1e100
+
+
 def search_time_constant(taus: list[float], coarse, refine):
     """The best ``(cost, fit)`` of a time constant searched on the grid ``taus``: ``coarse(tau)``
     at each, then ``refine(tau, best_coarse)`` at the best grid value and, when it is positive,
     along a bounded search of :math:`\\ln\\tau` between its positive neighbours to
     :data:`TIME_CONSTANT_TOLERANCE` (``minimize_scalar``), the lower refined cost kept. Both
-    callables return ``(cost, fit)``; ``refine`` is called once per time constant."""
+    callables return ``(cost, fit)`` (cost ``inf`` for a refused fit); ``refine`` is called once
+    per time constant."""
     grid = [coarse(tau) for tau in taus]
     best = int(np.argmin([g[0] for g in grid]))
     refined: dict[float, tuple] = {}
@@ -90,7 +96,8 @@ def search_time_constant(taus: list[float], coarse, refine):
     candidates = [fine(taus[best])]
     if taus[best] > 0 and len(logs) > 1:
         i = logs.index(best)
-        found = minimize_scalar(lambda t: fine(math.exp(t))[0], method="bounded",
+        found = minimize_scalar(lambda t: min(fine(math.exp(t))[0], REFUSED_COST),
+                                method="bounded",
                                 bounds=(math.log(taus[logs[max(i - 1, 0)]]),
                                         math.log(taus[logs[min(i + 1, len(logs) - 1)]])),
                                 options={"xatol": TIME_CONSTANT_TOLERANCE})
