@@ -2,8 +2,9 @@
 hand calculations (constant slopes, the exponential of a linear slope, the static deflection),
 the kernel against the package's independent Bouc-Wen simulator (the Bouc-Wen slopes are
 piecewise linear: exact on knots at their kink), streaming == batch bitwise, the fit
-(recovery of its own class on its own grid choice, plants of other classes: the linear
-oscillator and the reduced Bouc-Wen benchmark, fit time), options at non-default values,
+(recovery of its own class on its own grid choice, the start chosen among the splits where
+the fixed half is poor, plants of other classes: the linear oscillator and the reduced
+Bouc-Wen benchmark, fit time), options at non-default values,
 refusals at the limits from both sides, the feedforward, the registry, model files,
 ``export``'s refusal and ``identify``."""
 
@@ -169,6 +170,34 @@ def test_fit_of_a_linear_oscillator_finds_flat_slopes_that_sum_to_its_stiffness(
     assert _score(got, lin) < 1e-9
 
 
+def test_the_start_is_chosen_among_the_splits_where_a_half_is_a_poor_one():
+    """A plant of the class with a stiffer spring (k = 4e4 N/m, 0.89 of the least stiffness
+    k + min f): the old fixed start (half the PI start's least stiffness, ``splits=(0.5,)``)
+    is refined into a local minimum of some 1.5 % held-out error and a spring 14 % soft; the
+    default candidates' free runs pick a larger split, whose refinement recovers the plant.
+    The candidates' RMSEs are recorded, one per split, each the start RMSE that a fit of that
+    split alone reports."""
+    m = _true(stiffness=4e4)
+    u = _force(8000)
+    y = m(u)
+    kw = dict(n_knots=12, sample_time=TS)
+    new = fit_duhem_oscillator(u, y, **kw)
+    half = fit_duhem_oscillator(u, y, splits=(0.5,), **kw)
+    s = new.settings
+    assert s["splits"] == [0.3, 0.5, 0.7, 0.9] and len(s["split_rmse"]) == 4
+    # the best start is refined (and the runner-up within 2 % of it); the kept one is among them
+    assert s["refined"][0] == s["splits"][int(np.argmin(s["split_rmse"]))]
+    assert s["split"] in s["refined"] and s["split"] > 0.5 and 1 <= len(s["refined"]) <= 2
+    assert s["start_rmse"] == s["split_rmse"][s["splits"].index(s["split"])]
+    assert s["split_rmse"][1] == pytest.approx(half.settings["start_rmse"], rel=1e-12)
+    assert half.settings["split"] == 0.5 and half.settings["split_rmse"] == [
+        half.settings["start_rmse"]]
+    assert _score(new.model, m) < 0.002
+    assert _score(half.model, m) > 5 * _score(new.model, m)
+    assert new.model.stiffness == pytest.approx(4e4, rel=0.01)
+    assert abs(half.model.stiffness / 4e4 - 1) > 0.05
+
+
 def test_fit_of_20000_samples_takes_at_most_5_s():
     m = _true()
     u = _force(20000, seed=2)
@@ -230,7 +259,8 @@ def test_fit_options_at_non_default_values_take_effect():
     ({"n_knots": 2}, "n_knots"), ({"n_knots": MAX_KNOTS + 1}, "n_knots"),
     ({"n_operators": 0}, "n_operators"), ({"smoothing": -1e-9}, "smoothing"),
     ({"substeps": 0}, "substeps"), ({"cutoff": 1.0}, "cutoff"), ({"iterations": 0}, "iterations"),
-    ({"sample_time": 0.0}, "sample_time")])
+    ({"sample_time": 0.0}, "sample_time"), ({"splits": [0.5, 0.0]}, r"splits .* \(0, 1\)"),
+    ({"splits": 1.0}, r"splits .* \(0, 1\)"), ({"splits": []}, "splits .* empty")])
 def test_fit_refusals_name_the_option(kw, match):
     u = _force(500)
     with pytest.raises(ValidationError, match=match):
@@ -243,6 +273,9 @@ def test_fit_limits_are_accepted():
     for n in (3, MAX_KNOTS):
         fit = fit_duhem_oscillator(u, y, n_knots=n, sample_time=TS, iterations=2)
         assert fit.model.n_knots == n and np.all(np.isfinite(fit.fitted))
+    for split in (0.01, 0.99):
+        fit = fit_duhem_oscillator(u, y, splits=split, sample_time=TS, iterations=2)
+        assert fit.settings["split"] == split and np.all(np.isfinite(fit.fitted))
 
 
 def test_fit_refuses_a_record_that_is_not_an_oscillator():

@@ -37,7 +37,7 @@ from threadpoolctl import threadpool_limits
 
 from .._kernels import models as _k
 from .._kernels.plants import simulate_kernel
-from .._validation import as_float, as_int, as_thresholds
+from .._validation import as_float, as_int, as_thresholds, as_vector
 from ..errors import ValidationError
 from ..models import DuhemOscillatorModel, HystereticOscillatorModel, PIModel
 from ..models.oscillator import (MAX_COEFFICIENTS, MAX_KNOTS, _output_map,
@@ -47,6 +47,10 @@ from .families import _record, _result
 from .fit import FitResult, check_determined, threshold_grid
 
 __all__ = ["fit_hysteretic_oscillator", "fit_duhem_oscillator"]
+
+#: Relative margin within which the second-best start of :func:`fit_duhem_oscillator` (by its
+#: free run's RMSE) ties with the best, and both are refined.
+_SPLIT_TIE = 0.02
 
 
 def _equation_error_start(u: np.ndarray, y: np.ndarray, thresholds: np.ndarray,
@@ -264,11 +268,12 @@ def _smoothness(n: int) -> np.ndarray:
     return np.diff(np.eye(n), 2, axis=0)
 
 
-def _duhem_start(u: np.ndarray, y: np.ndarray, thresholds: np.ndarray, n_knots: int,
-                 sample_time: float, cutoff: float, rows: slice, smoothing: float,
-                 iterations: int, tolerance: float, owner: str):
-    """``(m, c, k, a+, a-)``, the knots' range and the second-difference weight of the
-    Duhem fit's start (:func:`fit_duhem_oscillator`)."""
+def _duhem_starts(u: np.ndarray, y: np.ndarray, thresholds: np.ndarray, n_knots: int,
+                  sample_time: float, cutoff: float, rows: slice, smoothing: float,
+                  iterations: int, tolerance: float, splits: np.ndarray, owner: str) -> list:
+    """One candidate start of the Duhem fit (:func:`fit_duhem_oscillator`) per fraction of
+    ``splits``: ``(m, c, k, ln a+, ln a-)``, the knots' range and the second-difference
+    weight, all from one equation-error least squares of the PI oscillator."""
     from scipy.optimize import lsq_linear
     from scipy.signal import butter, filtfilt  # here: scipy.signal is slow to import
 
@@ -277,30 +282,38 @@ def _duhem_start(u: np.ndarray, y: np.ndarray, thresholds: np.ndarray, n_knots: 
     _check_start(x, owner)
     yf = filtfilt(*butter(4, cutoff), y)
     force = PIModel(0.0, thresholds, x[3:])(yf) if thresholds.size else np.zeros(y.size)
-    k = 0.5 * float(np.min(np.concatenate(([x[2]], x[2] + np.cumsum(x[3:])))))
-    z0 = (x[2] - k) * yf + force   # the PI force less half its least stiffness
-    span = float(np.ptp(z0[rows]))
-    if not k > 0 or not span > 0:
+    least = float(np.min(np.concatenate(([x[2]], x[2] + np.cumsum(x[3:])))))
+    if not least > 0:
         raise ValidationError(f"the PI start of {owner} must have a positive least "
-                              f"stiffness and a hysteretic force that varies; got "
-                              f"{2 * k!r} and a range of {span!r}")
-    force_range = (float(np.min(z0[rows])) - 0.05 * span, float(np.max(z0[rows])) + 0.05 * span)
-    knots = np.linspace(*force_range, n_knots)
+                              f"stiffness; got {least!r}")
     dy = np.diff(yf[rows])
-    dz = np.diff(z0[rows])
-    basis = _hat_basis(0.5 * (z0[rows][1:] + z0[rows][:-1]), knots) * dy[:, None]
     d2 = _smoothness(n_knots)
-    slopes = []
-    for branch in (dy > 0, dy <= 0):
-        w = smoothing * np.sqrt(branch.sum() / n_knots * np.mean(dy[branch] ** 2))
-        slopes.append(lsq_linear(np.vstack((basis[branch], w * d2)),
-                                 np.concatenate((dz[branch], np.zeros(n_knots - 2))),
-                                 bounds=(0.01 * k, np.inf)).x)
-    # the penalty of the output error: the same weight per row, a force turned into a
-    # displacement by the start's stiffness after a reversal
-    weight = (smoothing * np.sqrt(dy.size / n_knots * np.mean(dy ** 2))
-              / (k + float(np.mean(slopes))))
-    return np.concatenate((x[:2], [k], *np.log(slopes))), force_range, weight
+    starts = []
+    for fraction in splits:
+        k = fraction * least
+        z0 = (x[2] - k) * yf + force   # the PI force less a fraction of its least stiffness
+        span = float(np.ptp(z0[rows]))
+        if not span > 0:
+            raise ValidationError(f"the PI start of {owner} must have a hysteretic force "
+                                  f"that varies; got a range of {span!r} at the split "
+                                  f"{fraction!r}")
+        force_range = (float(np.min(z0[rows])) - 0.05 * span,
+                       float(np.max(z0[rows])) + 0.05 * span)
+        dz = np.diff(z0[rows])
+        basis = (_hat_basis(0.5 * (z0[rows][1:] + z0[rows][:-1]),
+                            np.linspace(*force_range, n_knots)) * dy[:, None])
+        slopes = []
+        for branch in (dy > 0, dy <= 0):
+            w = smoothing * np.sqrt(branch.sum() / n_knots * np.mean(dy[branch] ** 2))
+            slopes.append(lsq_linear(np.vstack((basis[branch], w * d2)),
+                                     np.concatenate((dz[branch], np.zeros(n_knots - 2))),
+                                     bounds=(0.01 * k, np.inf)).x)
+        # the penalty of the output error: the same weight per row, a force turned into a
+        # displacement by the start's stiffness after a reversal
+        weight = (smoothing * np.sqrt(dy.size / n_knots * np.mean(dy ** 2))
+                  / (k + float(np.mean(slopes))))
+        starts.append((np.concatenate((x[:2], [k], *np.log(slopes))), force_range, weight))
+    return starts
 
 
 class _DuhemOutputError(_FreeRun):
@@ -335,7 +348,8 @@ class _DuhemOutputError(_FreeRun):
 
 
 def fit_duhem_oscillator(u, y, *, n_knots: int = 16, n_operators: int = 10,
-                         smoothing: float = 0.1, sample_time: float = DEFAULT_SAMPLE_TIME,
+                         smoothing: float = 0.1, splits=(0.3, 0.5, 0.7, 0.9),
+                         sample_time: float = DEFAULT_SAMPLE_TIME,
                          substeps: int = 4, cutoff: float = 0.5, start: int = 0,
                          stop: int | None = None, warmup: int = 0, iterations: int = 30,
                          tolerance: float = 1e-8, check: bool = True, input_unit: str = "",
@@ -357,13 +371,18 @@ def fit_duhem_oscillator(u, y, *, n_knots: int = 16, n_operators: int = 10,
     (:ref:`theory §17 <theory-17>`):
     the PI oscillator's equation-error least squares (as in
     :func:`fit_hysteretic_oscillator`, ``n_operators`` plays) gives m, c and the PI force
-    H[y] along the low-passed output; k is half its least stiffness (the smallest cumulative
+    H[y] along the low-passed output; for each fraction :math:`\\rho` of ``splits`` a
+    candidate puts k at :math:`\\rho` times its least stiffness (the smallest cumulative
     :math:`k + p_1 + \\dots + p_j`), so :math:`z_0 = H[y] - k y` rises on rising branches;
     the knots span :math:`z_0`'s range and 5 % beyond each end; each slope function is the
     bounded linear least squares (:func:`scipy.optimize.lsq_linear`, knot values at least
     1 % of k, the same second-difference penalty) of the equation error
     :math:`\\Delta z_0(k) = f_s(\\bar z_0(k))\\,\\Delta y(k)` on the samples of its branch,
-    :math:`\\bar z_0` the midpoint of each step.
+    :math:`\\bar z_0` the midpoint of each step. Each candidate runs free once over the window
+    and the one of least output RMSE is refined, the second best too when its RMSE is within
+    2 % of the best's (the refinement of less output RMSE is kept): the equation error does
+    not determine :math:`\\rho` (every split gives the same force :math:`k y + z_0`), and a
+    refinement from a poor split can stop in a local minimum.
 
     Parameters
     ----------
@@ -380,6 +399,9 @@ def fit_duhem_oscillator(u, y, *, n_knots: int = 16, n_operators: int = 10,
         the fitted rows, n the knots and :math:`k_0` the start's stiffness after a reversal
         (k plus the mean knot value), so that the penalty is dimensionless in the force's
         and the displacement's scale; 0 leaves the knots free.
+    splits : array_like of float in (0, 1), default (0.3, 0.5, 0.7, 0.9)
+        The candidate starts' k as fractions of the PI start's least stiffness; one
+        fraction skips the choice.
     sample_time, substeps, cutoff, start, stop, warmup, iterations, tolerance, check
         As :func:`fit_hysteretic_oscillator`.
     input_unit, output_unit : str
@@ -387,8 +409,9 @@ def fit_duhem_oscillator(u, y, *, n_knots: int = 16, n_operators: int = 10,
     Returns
     -------
     FitResult
-        ``settings`` has the start's and the fit's RMSE over the fitted rows and the residual
-        evaluations.
+        ``settings`` has the candidates' free-run RMSE over the fitted rows (``split_rmse``,
+        one per fraction of ``splits``), the fractions refined (``refined``) and the chosen
+        one (``split``), its start's and its fit's RMSE and its residual evaluations.
 
     Raises
     ------
@@ -408,22 +431,38 @@ def fit_duhem_oscillator(u, y, *, n_knots: int = 16, n_operators: int = 10,
     fc = as_float(cutoff, "cutoff", owner, low=0.0, high=1.0, low_open=True, high_open=True)
     n_iter = as_int(iterations, "iterations", owner, low=1)
     tol = as_float(tolerance, "tolerance", owner, low=0.0, low_open=True)
+    fractions = as_vector(splits, "splits", owner)
+    if not np.all((fractions > 0) & (fractions < 1)):
+        raise ValidationError(f"splits of {owner} must lie in (0, 1) (fractions of the least "
+                              f"stiffness); got {fractions.tolist()!r}")
     check_determined(k1 - kf, 3 + 2 * n, owner)
     r = threshold_grid(ys[k0:k1], n_plays)
-    x0, force_range, weight = _duhem_start(us, ys, r, n, ts, fc, slice(kf, k1), mu, n_iter,
-                                           tol, owner)
-    problem = _DuhemOutputError(force_range, weight, us, ys, kf, k1, n_sub, ts)
-    # m, c and k on the scale of their start, the knot values' logarithms on 0.1 (steps of
-    # some 10 %): the Jacobian's scale would let the knots the record hardly visits jump
-    scale = np.concatenate((x0[:3], np.full(2 * n, 0.1)))
-    with threadpool_limits(1, user_api="blas"):   # as in fit_hysteretic_oscillator
-        fit = least_squares(problem.residual, x0, method="trf", x_scale=scale, ftol=tol,
-                            xtol=tol, max_nfev=n_iter)
+    starts = [(x0, _DuhemOutputError(force_range, weight, us, ys, kf, k1, n_sub, ts))
+              for x0, force_range, weight in _duhem_starts(us, ys, r, n, ts, fc, slice(kf, k1),
+                                                           mu, n_iter, tol, fractions, owner)]
+    start_rmse = [problem.rmse(x0) for x0, problem in starts]   # one free run each
+    order = np.argsort(start_rmse)
+    refined = [int(j) for j in order[:2]
+               if start_rmse[j] <= (1.0 + _SPLIT_TIE) * start_rmse[order[0]]]
+    fits = []
+    for j in refined:
+        x0, problem = starts[j]
+        # m, c and k on the scale of their start, the knot values' logarithms on 0.1 (steps
+        # of some 10 %): the Jacobian's scale would let the knots the record hardly visits jump
+        scale = np.concatenate((x0[:3], np.full(2 * n, 0.1)))
+        with threadpool_limits(1, user_api="blas"):   # as in fit_hysteretic_oscillator
+            fit = least_squares(problem.residual, x0, method="trf", x_scale=scale, ftol=tol,
+                                xtol=tol, max_nfev=n_iter)
+        fits.append((problem.rmse(fit.x), j, fit))
+    fit_rmse, best, fit = min(fits, key=lambda f: f[0])
+    problem = starts[best][1]
     model = DuhemOscillatorModel(fit.x[0], fit.x[1], fit.x[2], *problem.slopes(fit.x),
-                                 force_range, ts, n_sub, input_unit=input_unit,
+                                 problem.force_range, ts, n_sub, input_unit=input_unit,
                                  output_unit=output_unit)
     settings = {"model": "duhem-oscillator", "n_knots": n, "n_operators": n_plays,
                 "smoothing": mu, "sample_time": ts, "substeps": n_sub, "cutoff": fc,
-                "start_rmse": problem.rmse(x0), "fit_rmse": problem.rmse(fit.x),
-                "evaluations": int(fit.nfev)}
+                "splits": fractions.tolist(), "split_rmse": start_rmse,
+                "refined": [float(fractions[j]) for j in refined],
+                "split": float(fractions[best]), "start_rmse": start_rmse[best],
+                "fit_rmse": fit_rmse, "evaluations": int(fit.nfev)}
     return _result(model, us, ys, k0, k1, kf, history, settings, t0, check, inverse=False)
