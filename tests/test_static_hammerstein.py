@@ -404,3 +404,57 @@ def test_registry_entry_of_the_lagged_family():
     fam = family("hammerstein-lag")
     assert fam.load("model") is StaticHammersteinModel and "timed" in fam.tags
     assert fam.options == {"input_time_constant": None} and fam.fit_takes("static")
+
+
+def _lag_plant_record(freqs_periods, pole=0.7):
+    """The own class behind the 2 ms lag with a one-pole G of ``pole`` (0.7: a 2.8 ms time
+    constant, slow enough to open the fast loops), noise-free, on raised-cosine segments at
+    the given ``(frequency, periods)`` from rest at the bottom of the range."""
+    u = np.concatenate([0.5 - 0.45 * np.cos(2 * np.pi * f * TS * np.arange(round(n / f / TS)))
+                        for f, n in freqs_periods])
+    c = float(_kp()(_lagged(u))[0])
+    truth = StaticHammersteinModel(_kp(), [-pole], [1.0 - pole], TS, c, input_time_constant=TAU)
+    return u, truth(u)
+
+
+def test_fit_default_static_rows_are_the_slowest_rate_segment():
+    """Without ``static_rows`` S is fitted on the slowest rate segment of a record at several
+    rates (2 Hz, then 25 and 50 Hz loops, whose dynamics after S open the loop S would
+    otherwise absorb), with its history before it; the whole window, the former default, biases
+    the lag."""
+    u, y = _lag_plant_record(((2.0, 2), (25.0, 10), (50.0, 25)))
+    new = fit_static_hammerstein(u, y, static_size=12, input_time_constant=None,
+                                 sample_time=TS)
+    whole = fit_static_hammerstein(u, y, static_size=12, static_rows=slice(0, u.size),
+                                   input_time_constant=None, sample_time=TS)
+    # measured: 2.25 ms against 4.22 ms on the whole window (truth 2 ms)
+    assert new.settings["input_time_constant"] == pytest.approx(TAU, rel=0.3)
+    assert whole.settings["input_time_constant"] > 1.8 * TAU
+    # S is the KP fit on the 2 Hz segment: its 2 periods (1000 samples) end at the 2 Hz
+    # segment's last turning point, the 1000th sample (a maximum of the raised cosine)
+    tau = new.settings["input_time_constant"]
+    expected = fit_kp(_lagged(u, tau), y, n_levels=12, stop=1000).model
+    np.testing.assert_allclose(new.model.static(u), expected(u), rtol=0, atol=1e-9)
+    # the slow segment after fast ones: S is fitted on it (from the 25 Hz segment's end, its
+    # 10 periods of 40 samples, a minimum) with the fast loops as its history
+    v, z = _lag_plant_record(((25.0, 10), (2.0, 3)))
+    late = fit_static_hammerstein(v, z, static_size=12, input_time_constant=TAU,
+                                  sample_time=TS)
+    s_late = fit_kp(_lagged(v), z, n_levels=12, start=400, stop=v.size).model
+    np.testing.assert_allclose(late.model.static(v), s_late(v), rtol=0, atol=1e-9)
+
+
+def test_fit_default_static_rows_on_one_rate_are_the_window_bitwise():
+    # one rate (2 Hz): the window, as before (the same fit as naming all its rows); in a
+    # sub-window, S is the fit on it with the history before it
+    u, y = _lag_plant_record(((2.0, 3),))
+    default = fit_static_hammerstein(u, y, static_size=12, input_time_constant=None,
+                                     sample_time=TS)
+    named = fit_static_hammerstein(u, y, static_size=12, input_time_constant=None,
+                                   sample_time=TS, static_rows=slice(0, u.size))
+    assert default.model == named.model
+    assert np.array_equal(default.model(u), named.model(u))
+    sub = fit_static_hammerstein(u, y, static_size=12, input_time_constant=TAU, start=250,
+                                 stop=1250, sample_time=TS)
+    s_sub = fit_kp(_lagged(u), y, n_levels=12, start=250, stop=1250).model
+    np.testing.assert_allclose(sub.model.static(u), s_sub(u), rtol=0, atol=1e-9)

@@ -47,6 +47,7 @@ from ..errors import RangeWarning, ValidationError
 from ..models import HammersteinModel, PIModel
 from ..models.hammerstein import _radius
 from ..plants import DEFAULT_SAMPLE_TIME
+from .cross_validation import MIN_BLOCK_RANGE, rate_segments
 from .estimators import ConstrainedLS
 from .families import _record, _result
 from .fit import REGULARIZATION, FitResult, check_determined, fit_model, threshold_grid
@@ -86,6 +87,18 @@ def _lagged(x: np.ndarray, lags: range, rows: np.ndarray) -> np.ndarray:
 def _shift(x: np.ndarray, lag: int) -> np.ndarray:
     """``x(k - lag)``, zero before the record (the rest state)."""
     return np.concatenate((np.zeros(lag), x[:-lag]))
+
+
+def _slowest_segment(u: np.ndarray, start: int, stop: int) -> tuple[int, int]:
+    """``(a, b)`` of the slowest rate segment of ``start <= k < stop``
+    (:func:`~hystcomp.identification.cross_validation.rate_segments`, reversals of
+    :data:`~hystcomp.identification.cross_validation.MIN_BLOCK_RANGE` of the window's input
+    range, as the cross-validation cuts them): ``(start, stop)`` on a record at one rate."""
+    reversal = MIN_BLOCK_RANGE * float(np.ptp(u[start:stop]))
+    if reversal == 0.0:
+        return start, stop
+    a, b, _ = max(rate_segments(u, start, stop, reversal), key=lambda seg: seg[2])
+    return a, b
 
 
 def _reflected(a: np.ndarray, max_radius: float) -> np.ndarray:
@@ -372,9 +385,11 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
     starts at rest there). S is ``static`` as given (e.g. fitted on a slow part of the
     record, where the lags open no loops) or the family ``base`` fitted at ``static_size``
     to the lagged input :math:`L_\\tau[u]` and the output (L = 1 for :math:`\\tau = 0`) on
-    ``static_rows`` (by default the window; a slow segment, where only the lags before the
-    hysteresis shift the loop, is the better choice on a record with fast segments, whose
-    loops the dynamics after it open too). The
+    ``static_rows``, by default the slowest rate segment of the window
+    (:func:`~hystcomp.identification.cross_validation.rate_segments`, with its history
+    before it; the window on a record at one rate): there only the lags before the
+    hysteresis shift the loop, while on the fast segments the dynamics after it open the loop
+    too, which S fitted there would absorb and the lag search would then overrate. The
     start is the ARX fit of :math:`y - c` on :math:`w = S[L_\\tau[u]] - c`
     (unstable poles reflected), scaled to unit static gain; the refinement is
     :func:`scipy.optimize.least_squares` over :math:`a_1..a_{n_a}, b_1..b_{n_b-1}`
@@ -412,8 +427,13 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
         With ``input_time_constant=None``: the search interval ``0 <= low < high`` of
         :math:`\\tau` (s), by default ``(0, D/100)`` with ``D`` the window's duration.
     static_rows : slice, optional
-        The samples of the record ``base`` is fitted to (e.g. ``slice(0, n, 4)``: every 4th
-        of the first n); by default the window. Ignored with ``static``.
+        The samples of the record ``base`` is fitted to from rest (e.g. ``slice(0, n, 4)``:
+        every 4th of the first n); by default the window's slowest rate segment (its loops'
+        half-periods :data:`~hystcomp.identification.cross_validation.RATE_RATIO` or more
+        longer than the others', reversals of
+        :data:`~hystcomp.identification.cross_validation.MIN_BLOCK_RANGE` of the input range;
+        steps and holds have no rate) with the record before it as history, or the window
+        when the record has one rate. Ignored with ``static``.
     start, stop : int
         Fit window (the model runs from rest at sample 0).
     max_radius, max_zero_radius : float in (0, 1), default 0.9999, 0.99
@@ -478,6 +498,7 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
         if static_rows is not None and us[static_rows].size < 2:
             raise ValidationError(f"static_rows of {owner} must select at least 2 samples of "
                                   f"the {us.size}-sample record; got {static_rows!r}")
+        s0, s1 = _slowest_segment(us, k0, k1)
     else:
         fam = _static_family(static, owner)
     fits: dict[float, tuple[float, dict]] = {}
@@ -494,7 +515,7 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
             s = static
         else:   # on the window (its history before it) or on static_rows; in a search
             # unchecked (the result is checked as a whole, and S's check runs its inverse)
-            fit_on = ((x, ys, {"start": k0, "stop": k1}) if static_rows is None
+            fit_on = ((x, ys, {"start": s0, "stop": s1}) if static_rows is None
                       else (x[static_rows], ys[static_rows], {}))
             s = fam.fit_model(fit_on[0], fit_on[1], **fit_on[2], **{fam.size: size},
                               input_unit=input_unit, output_unit=output_unit,
