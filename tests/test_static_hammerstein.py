@@ -420,27 +420,28 @@ def _lag_plant_record(freqs_periods, pole=0.7):
 def test_fit_default_static_rows_are_the_slowest_rate_segment():
     """Without ``static_rows`` S is fitted on the slowest rate segment of a record at several
     rates (2 Hz, then 25 and 50 Hz loops, whose dynamics after S open the loop S would
-    otherwise absorb), with its history before it; the whole window, the former default, biases
-    the lag."""
+    otherwise absorb), with its history before it, on every 2nd sample (its half-period of
+    250 samples keeps 100 at stride 2, not at 3); the whole window, the former default,
+    biases the lag."""
     u, y = _lag_plant_record(((2.0, 2), (25.0, 10), (50.0, 25)))
     new = fit_static_hammerstein(u, y, static_size=12, input_time_constant=None,
                                  sample_time=TS)
     whole = fit_static_hammerstein(u, y, static_size=12, static_rows=slice(0, u.size),
                                    input_time_constant=None, sample_time=TS)
-    # measured: 2.25 ms against 4.22 ms on the whole window (truth 2 ms)
+    # measured: 2.24 ms against 4.22 ms on the whole window (truth 2 ms)
     assert new.settings["input_time_constant"] == pytest.approx(TAU, rel=0.3)
     assert whole.settings["input_time_constant"] > 1.8 * TAU
-    # S is the KP fit on the 2 Hz segment: its 2 periods (1000 samples) end at the 2 Hz
-    # segment's last turning point, the 1000th sample (a maximum of the raised cosine)
+    # S is the KP fit on every 2nd sample of the 2 Hz segment: its 2 periods (1000 samples)
+    # end at the 2 Hz segment's last turning point, the 1000th sample (a maximum)
     tau = new.settings["input_time_constant"]
-    expected = fit_kp(_lagged(u, tau), y, n_levels=12, stop=1000).model
+    expected = fit_kp(_lagged(u, tau)[::2], y[::2], n_levels=12, stop=500).model
     np.testing.assert_allclose(new.model.static(u), expected(u), rtol=0, atol=1e-9)
     # the slow segment after fast ones: S is fitted on it (from the 25 Hz segment's end, its
-    # 10 periods of 40 samples, a minimum) with the fast loops as its history
+    # 10 periods of 40 samples, a minimum) with the fast loops as its history, all at stride 2
     v, z = _lag_plant_record(((25.0, 10), (2.0, 3)))
     late = fit_static_hammerstein(v, z, static_size=12, input_time_constant=TAU,
                                   sample_time=TS)
-    s_late = fit_kp(_lagged(v), z, n_levels=12, start=400, stop=v.size).model
+    s_late = fit_kp(_lagged(v)[::2], z[::2], n_levels=12, start=200, stop=950).model
     np.testing.assert_allclose(late.model.static(v), s_late(v), rtol=0, atol=1e-9)
 
 

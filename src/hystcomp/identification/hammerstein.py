@@ -47,7 +47,7 @@ from ..errors import RangeWarning, ValidationError
 from ..models import HammersteinModel, PIModel
 from ..models.hammerstein import _radius
 from ..plants import DEFAULT_SAMPLE_TIME
-from .cross_validation import MIN_BLOCK_RANGE, rate_segments
+from .cross_validation import MIN_BLOCK_RANGE, _stride, rate_segments
 from .estimators import ConstrainedLS
 from .families import _record, _result
 from .fit import REGULARIZATION, FitResult, check_determined, fit_model, threshold_grid
@@ -89,16 +89,19 @@ def _shift(x: np.ndarray, lag: int) -> np.ndarray:
     return np.concatenate((np.zeros(lag), x[:-lag]))
 
 
-def _slowest_segment(u: np.ndarray, start: int, stop: int) -> tuple[int, int]:
-    """``(a, b)`` of the slowest rate segment of ``start <= k < stop``
+def _slowest_segment(u: np.ndarray, start: int, stop: int) -> tuple[int, int, int]:
+    """``(a, b, stride)``: the slowest rate segment of ``start <= k < stop``
     (:func:`~hystcomp.identification.cross_validation.rate_segments`, reversals of
     :data:`~hystcomp.identification.cross_validation.MIN_BLOCK_RANGE` of the window's input
-    range, as the cross-validation cuts them): ``(start, stop)`` on a record at one rate."""
+    range, as the cross-validation cuts them) and the largest stride that keeps
+    :data:`~hystcomp.identification.cross_validation.SCORING_HALF_PERIOD` samples in its
+    half-period; ``(start, stop, 1)`` on a record at one rate."""
     reversal = MIN_BLOCK_RANGE * float(np.ptp(u[start:stop]))
-    if reversal == 0.0:
-        return start, stop
-    a, b, _ = max(rate_segments(u, start, stop, reversal), key=lambda seg: seg[2])
-    return a, b
+    segments = rate_segments(u, start, stop, reversal) if reversal > 0.0 else []
+    if len(segments) < 2:
+        return start, stop, 1
+    slowest = max(segments, key=lambda seg: seg[2])
+    return slowest[0], slowest[1], _stride([slowest])
 
 
 def _reflected(a: np.ndarray, max_radius: float) -> np.ndarray:
@@ -387,7 +390,9 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
     to the lagged input :math:`L_\\tau[u]` and the output (L = 1 for :math:`\\tau = 0`) on
     ``static_rows``, by default the slowest rate segment of the window
     (:func:`~hystcomp.identification.cross_validation.rate_segments`, with its history
-    before it; the window on a record at one rate): there only the lags before the
+    before it, on every stride-th sample keeping
+    :data:`~hystcomp.identification.cross_validation.SCORING_HALF_PERIOD` in its
+    half-period; the window on a record at one rate): there only the lags before the
     hysteresis shift the loop, while on the fast segments the dynamics after it open the loop
     too, which S fitted there would absorb and the lag search would then overrate. The
     start is the ARX fit of :math:`y - c` on :math:`w = S[L_\\tau[u]] - c`
@@ -432,8 +437,10 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
         half-periods :data:`~hystcomp.identification.cross_validation.RATE_RATIO` or more
         longer than the others', reversals of
         :data:`~hystcomp.identification.cross_validation.MIN_BLOCK_RANGE` of the input range;
-        steps and holds have no rate) with the record before it as history, or the window
-        when the record has one rate. Ignored with ``static``.
+        steps and holds have no rate) with the record before it as history, on every
+        stride-th sample (the largest stride keeping
+        :data:`~hystcomp.identification.cross_validation.SCORING_HALF_PERIOD` samples in its
+        half-period), or the window when the record has one rate. Ignored with ``static``.
     start, stop : int
         Fit window (the model runs from rest at sample 0).
     max_radius, max_zero_radius : float in (0, 1), default 0.9999, 0.99
@@ -498,7 +505,7 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
         if static_rows is not None and us[static_rows].size < 2:
             raise ValidationError(f"static_rows of {owner} must select at least 2 samples of "
                                   f"the {us.size}-sample record; got {static_rows!r}")
-        s0, s1 = _slowest_segment(us, k0, k1)
+        s0, s1, st = _slowest_segment(us, k0, k1)
     else:
         fam = _static_family(static, owner)
     fits: dict[float, tuple[float, dict]] = {}
@@ -513,10 +520,11 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
         x = lfilter([1.0 - lam], [1.0, -lam], us) if lam > 0 else us
         if static is not None:
             s = static
-        else:   # on the window (its history before it) or on static_rows; in a search
-            # unchecked (the result is checked as a whole, and S's check runs its inverse)
-            fit_on = ((x, ys, {"start": s0, "stop": s1}) if static_rows is None
-                      else (x[static_rows], ys[static_rows], {}))
+        else:   # on the slowest segment (every st-th sample, its history before it) or on
+            # static_rows; in a search unchecked (the result is checked as a whole, and S's
+            # check runs its inverse)
+            fit_on = ((x[::st], ys[::st], {"start": -(-s0 // st), "stop": -(-s1 // st)})
+                      if static_rows is None else (x[static_rows], ys[static_rows], {}))
             s = fam.fit_model(fit_on[0], fit_on[1], **fit_on[2], **{fam.size: size},
                               input_unit=input_unit, output_unit=output_unit,
                               **({"check": False} if len(taus) > 1 else {})).model
