@@ -400,6 +400,24 @@ def test_fit_on_the_msma_finds_its_lags_before_the_hysteresis():
     assert lag.settings["fit_rmse"] < 0.75 * plain.settings["fit_rmse"]
 
 
+
+def test_lag_fit_of_20000_samples_takes_under_5_s():
+    """The issue's budget for the lagged family's fit (tau searched, S the default kp at 20
+    levels refitted on the slowest segment), on 20,000 samples of the MSMA at 2, 20 and 5 Hz
+    (three periods each, the 5 Hz part cut): measured 1.3-1.5 s on the idle machine. The lag
+    stays near coil + rate_weight (1.25 ms; measured 1.61 ms with 20 kp levels)."""
+    from hystcomp.experiments import multirate_excitation, record
+    from hystcomp.plants import MSMAActuator
+
+    plant = MSMAActuator(sample_time=1e-4, noise_rms=0.0, rate_weight=2.5e-4)
+    data = record(plant, multirate_excitation(plant.input_range, 1e-4,
+                                              frequencies=[2.0, 20.0, 5.0], periods=3))
+    assert data.u.size > 20_000
+    u, y = data.u[:20_000], data.y[:20_000]
+    res = fit_static_hammerstein(u, y, input_time_constant=None, sample_time=1e-4)
+    assert res.settings["fit_seconds"] < 5.0
+    assert 1.0e-3 < res.settings["input_time_constant"] < 2.0e-3
+
 def test_registry_entry_of_the_lagged_family():
     fam = family("hammerstein-lag")
     assert fam.load("model") is StaticHammersteinModel and "timed" in fam.tags
