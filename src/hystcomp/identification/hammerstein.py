@@ -45,6 +45,7 @@ from .._kernels.plants import simulate_kernel
 from .._validation import as_float, as_int, as_thresholds
 from ..errors import RangeWarning, ValidationError
 from ..models import HammersteinModel, PIModel
+from ..models._base import lag_pole
 from ..models.hammerstein import _radius
 from ..plants import DEFAULT_SAMPLE_TIME
 from .cross_validation import MIN_BLOCK_RANGE, _stride, rate_segments
@@ -505,7 +506,8 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
         if static_rows is not None and us[static_rows].size < 2:
             raise ValidationError(f"static_rows of {owner} must select at least 2 samples of "
                                   f"the {us.size}-sample record; got {static_rows!r}")
-        s0, s1, st = _slowest_segment(us, k0, k1)
+        if static_rows is None:
+            s0, s1, st = _slowest_segment(us, k0, k1)
     else:
         fam = _static_family(static, owner)
     fits: dict[float, tuple[float, dict]] = {}
@@ -516,7 +518,7 @@ def fit_static_hammerstein(u, y, *, static_size: int = 20, base: str = "kp", sta
 
         if tau in fits:
             return fits[tau]
-        lam = math.exp(-ts / tau) if tau > 0 else 0.0
+        lam = lag_pole(tau, ts)
         x = lfilter([1.0 - lam], [1.0, -lam], us) if lam > 0 else us
         if static is not None:
             s = static

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import math
 from typing import Any
 
 import numpy as np
@@ -144,6 +145,18 @@ class OperatorSuperposition(KernelStreaming, StreamingEvaluator):
     def __repr__(self) -> str:
         return (f"{type(self).__name__}({self._linear_name}={self._linear:.6g}, "
                 f"n_operators={self.n_operators}, offset={self.offset:.6g})")
+
+
+def lag_pole(time_constant: float, sample_time: float) -> float:
+    """The pole :math:`a = e^{-T_s/\\tau}` of a sampled first-order lag
+    :math:`x(k) = a\\,x(k-1) + (1 - a)\\,u(k)`, 0 for :math:`\\tau = 0` (no lag).
+
+    Examples
+    --------
+    >>> lag_pole(0.0, 1e-3), round(lag_pole(1e-3, 1e-3), 6)
+    (0.0, 0.367879)
+    """
+    return math.exp(-sample_time / time_constant) if time_constant > 0 else 0.0
 
 
 def check_unit(value, name: str, owner: str) -> str:

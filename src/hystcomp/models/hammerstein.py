@@ -21,7 +21,6 @@ G, :math:`B(1) = A(1)`: the static loop (the output after the dynamics settle) i
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -31,7 +30,7 @@ from .._validation import as_float, as_vector
 from ..contract import Kernel
 from ..errors import InversionError, ValidationError
 from ..model_io import register_model
-from ._base import KernelModel, PIPartModel, check_unit, frozen
+from ._base import KernelModel, PIPartModel, check_unit, frozen, lag_pole
 from .pi import PIModel
 
 __all__ = ["HammersteinModel", "HammersteinInverse", "StaticHammersteinModel",
@@ -315,8 +314,7 @@ class _StaticHammerstein(_Dynamics, KernelModel):
     def input_lag(self) -> float:
         """The pole :math:`e^{-T_s/\\tau_{in}}` of the input lag L (0 for
         :math:`\\tau_{in} = 0`: no lag)."""
-        tau = self.input_time_constant
-        return math.exp(-self.sample_time / tau) if tau > 0 else 0.0
+        return lag_pole(self.input_time_constant, self.sample_time)
 
     @property
     def n_static(self) -> int:

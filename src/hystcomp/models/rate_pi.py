@@ -56,7 +56,6 @@ the compensator returns (a fast fall can raise the output).
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -66,7 +65,7 @@ from .._validation import as_float
 from ..contract import Kernel
 from ..errors import InversionError
 from ..model_io import register_model
-from ._base import KernelModel, check_unit
+from ._base import KernelModel, check_unit, lag_pole
 from .pi import PIModel
 
 __all__ = ["RatePIModel", "RatePIInverse", "rate_filter"]
@@ -83,7 +82,7 @@ def rate_filter(rate_weight: float, rate_time_constant: float,
     >>> rate_filter(2e-3, 0.0, 1e-3)
     (0.0, 2.0)
     """
-    a = math.exp(-sample_time / rate_time_constant) if rate_time_constant > 0 else 0.0
+    a = lag_pole(rate_time_constant, sample_time)
     return a, rate_weight * (1.0 - a) / sample_time
 
 
