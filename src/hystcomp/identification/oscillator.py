@@ -83,6 +83,19 @@ def _equation_error_start(u: np.ndarray, y: np.ndarray, thresholds: np.ndarray,
     return x
 
 
+def _simulation_options(owner: str, sample_time, substeps, cutoff, iterations,
+                        tolerance) -> tuple[float, int, float, int, float]:
+    """The options both oscillator fits share, validated: ``T_s > 0``, RK4 ``substeps`` 1 to
+    64, the start's low-pass ``cutoff`` in (0, 1) of Nyquist, the refinement's
+    ``iterations >= 1`` and ``tolerance > 0``."""
+    return (as_float(sample_time, "sample_time", owner, low=0.0, low_open=True),
+            as_int(substeps, "substeps", owner, low=1, high=64),
+            as_float(cutoff, "cutoff", owner, low=0.0, high=1.0, low_open=True,
+                     high_open=True),
+            as_int(iterations, "iterations", owner, low=1),
+            as_float(tolerance, "tolerance", owner, low=0.0, low_open=True))
+
+
 def _check_start(x: np.ndarray, owner: str) -> None:
     """Refuse a least-squares start ``x = (m, c, k, ..)`` of a non-positive m, c or k."""
     if not np.all(x[:3] > 0):
@@ -216,16 +229,13 @@ def fit_hysteretic_oscillator(u, y, *, n_operators: int = 10, thresholds=None,
     owner = "fit_hysteretic_oscillator"
     t0 = time.perf_counter()
     us, ys, k0, k1, kf, history = _record(u, y, start, stop, owner, warmup)
-    ts = as_float(sample_time, "sample_time", owner, low=0.0, low_open=True)
+    ts, n_sub, fc, n_iter, tol = _simulation_options(owner, sample_time, substeps, cutoff,
+                                                     iterations, tolerance)
     n = as_int(n_operators, "n_operators", owner, low=0)
     deg = as_int(degree, "degree", owner, low=1, high=2 * MAX_COEFFICIENTS + 1)
     if deg % 2 == 0:
         raise ValidationError(f"degree of {owner} must be odd (the restoring force is odd); "
                               f"got {deg}")
-    n_sub = as_int(substeps, "substeps", owner, low=1, high=64)
-    fc = as_float(cutoff, "cutoff", owner, low=0.0, high=1.0, low_open=True, high_open=True)
-    n_iter = as_int(iterations, "iterations", owner, low=1)
-    tol = as_float(tolerance, "tolerance", owner, low=0.0, low_open=True)
     if thresholds is not None:
         r = as_thresholds(thresholds, "thresholds", owner)
     else:
@@ -423,14 +433,11 @@ def fit_duhem_oscillator(u, y, *, n_knots: int = 16, n_operators: int = 10,
     owner = "fit_duhem_oscillator"
     t0 = time.perf_counter()
     us, ys, k0, k1, kf, history = _record(u, y, start, stop, owner, warmup)
-    ts = as_float(sample_time, "sample_time", owner, low=0.0, low_open=True)
+    ts, n_sub, fc, n_iter, tol = _simulation_options(owner, sample_time, substeps, cutoff,
+                                                     iterations, tolerance)
     n = as_int(n_knots, "n_knots", owner, low=3, high=MAX_KNOTS)
     n_plays = as_int(n_operators, "n_operators", owner, low=1)
     mu = as_float(smoothing, "smoothing", owner, low=0.0)
-    n_sub = as_int(substeps, "substeps", owner, low=1, high=64)
-    fc = as_float(cutoff, "cutoff", owner, low=0.0, high=1.0, low_open=True, high_open=True)
-    n_iter = as_int(iterations, "iterations", owner, low=1)
-    tol = as_float(tolerance, "tolerance", owner, low=0.0, low_open=True)
     fractions = as_vector(splits, "splits", owner)
     if not np.all((fractions > 0) & (fractions < 1)):
         raise ValidationError(f"splits of {owner} must lie in (0, 1) (fractions of the least "
