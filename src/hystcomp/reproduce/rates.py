@@ -243,9 +243,7 @@ class RatesSection:
     @property
     def design_model(self) -> str:
         """The family of the model the ``designed`` gains were chosen on."""
-        best = min(("static", "rate_aware"),
-                   key=lambda g: self.selection[g][0]["validation_nrmse_percent"])
-        return self.chosen[best]
+        return self.chosen[design_group(self.selection)]
 
     def summary(self) -> list[str]:
         """The section's lines of the command's output: each method's error rates (%) at
@@ -281,6 +279,13 @@ def check_note(section: RatesSection) -> str:
     return (f"hybrid at {checked} Hz <= {s['check_factor']:g} x its own {first:g} Hz error "
             f"rate: " + "; ".join(parts) + ". The lowest hybrid error rate there: "
             + ", ".join(lowest) + ".")
+
+
+def design_group(selection: dict[str, list[dict[str, Any]]]) -> str:
+    """The group (``static`` or ``rate_aware``) whose best model has the lower validation
+    NRMSE: the model the ``designed`` gains are chosen on (``static`` on a tie)."""
+    return min(("static", "rate_aware"),
+               key=lambda g: selection[g][0]["validation_nrmse_percent"])
 
 
 def hybrid_gains(cfg: dict[str, Any]) -> list[list[float]]:
@@ -428,8 +433,7 @@ def _run(cfg: dict[str, Any], noise_seed: int) -> RatesSection:
         for m in METHODS:
             runs[m].append((feedforward(m, ref.values), ref, start))
     selection = {"static": static_table, "rate_aware": rate_table}
-    design = (static_model if static_table[0]["validation_nrmse_percent"]
-              < rate_table[0]["validation_nrmse_percent"] else rate_model)
+    design = {"static": static_model, "rate_aware": rate_model}[design_group(selection)]
 
     def stand_in():
         """The best identified model as the plant, with the [plant] sensor noise of another
