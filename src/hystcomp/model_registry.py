@@ -188,6 +188,14 @@ class FitOption:
             return f"x{'>' if self.low_open else '>='}{self.low:g}"
         return f"{low}x{high}" if low or high else ""
 
+    def admits(self, value) -> bool:
+        """Whether a number (or one end of a range) is among :attr:`allowed`."""
+        if self.choices is not None:
+            return value in self.choices
+        return not ((self.low is not None
+                     and (value < self.low or (self.low_open and value == self.low)))
+                    or (self.high is not None and value > self.high))
+
 
 @dataclass(frozen=True)
 class Family:

@@ -94,14 +94,6 @@ def _with_fit_options(command: click.Command) -> click.Command:
     return command
 
 
-def _outside(opt: FitOption, value) -> bool:
-    """Whether a number is outside the option's choices or bounds."""
-    if opt.choices is not None:
-        return value not in opt.choices
-    return ((opt.low is not None and (value < opt.low or (opt.low_open and value == opt.low)))
-            or (opt.high is not None and value > opt.high))
-
-
 def _given_fit_options(ctx: click.Context, kind: str, family: Family | None,
                        values: dict) -> dict:
     """The fit options set on the command line (keyword -> value), refused (one line)
@@ -117,7 +109,7 @@ def _given_fit_options(ctx: click.Context, kind: str, family: Family | None,
                                      param_hint=flag)
         opt = offered[kw]
         for v in (value if opt.kind == "range" else () if opt.kind == "flag" else (value,)):
-            if _outside(opt, v):
+            if not opt.admits(v):
                 raise click.BadParameter(f"must be {opt.allowed} for {kind}; got "
                                          f"{_value_text(opt, v)}", param_hint=flag)
         if opt.kind == "range" and not value[0] < value[1]:
